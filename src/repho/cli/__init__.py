@@ -1,0 +1,1 @@
+"""cli: the ``repho`` command."""

@@ -1,0 +1,62 @@
+"""The ``repho`` command: one sub-command per module under :mod:`repho.cli`.
+
+User errors (:class:`repho.errors.RephoError`) are printed as one line ``repho: error: ...`` with
+exit status 2; Ctrl-C exits with 130. Each ``commands_*`` module exposes ``register(app)``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+
+from repho.errors import RephoError
+
+COMMAND_MODULES = (
+    "repho.cli.commands_data",
+)
+"""Modules that add sub-commands; each has ``register(app: typer.Typer) -> None``."""
+
+
+def build_app() -> typer.Typer:
+    """The typer application with every registered sub-command."""
+    app = typer.Typer(
+        name="repho",
+        help="Recover physically plausible human-object interactions (RePHO) with MuJoCo.",
+        no_args_is_help=True,
+        add_completion=False,
+        pretty_exceptions_enable=False,
+    )
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(app)
+    return app
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    app = build_app()
+    try:
+        app(args=argv, standalone_mode=False)
+    except RephoError as exc:
+        print(f"repho: error: {exc}".replace("\n", " "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("repho: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # click usage errors arrive here in non-standalone mode
+        import click
+
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            return exc.exit_code
+        if isinstance(exc, click.exceptions.Exit):
+            return exc.exit_code
+        if isinstance(exc, click.exceptions.Abort):
+            return 130
+        raise
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

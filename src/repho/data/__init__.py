@@ -1,0 +1,1 @@
+"""data: load, validate and convert inputs to one HOISequence (world z-up, metres, radians)."""

@@ -1,0 +1,1 @@
+"""Loaders: one module per input format, each returning a HOISequence."""

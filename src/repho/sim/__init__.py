@@ -1,0 +1,1 @@
+"""sim: batched simulation behind one small interface (CPU: MuJoCo + mujoco.rollout)."""

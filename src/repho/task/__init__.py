@@ -1,0 +1,1 @@
+"""task: the tracking environment: references, observations, rewards (Eq. 1-15), terminations (S.6)."""

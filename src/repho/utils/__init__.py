@@ -1,0 +1,1 @@
+"""Small utilities every stage may import (file writing, logging helpers)."""
