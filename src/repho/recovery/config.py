@@ -1,0 +1,110 @@
+"""RecoveryConfig: the inputs of Algorithms 2 and 3 (S.3) and the recovery trainer's switches.
+
+``paper()`` uses the values printed in S.3 exactly (gamma 0.99, L_valid,1 25, L_valid,2 40, m 10,
+n1 30, n2 60, Traverse_RSI_Epochs 30) and the periods of Alg. 3 (cross update every 10 epochs,
+tracking-target update every 100 epochs). ``cpu()`` scales the epoch-based periods to a CPU budget,
+with the reason beside each change. Thresholds in frames are never scaled: they are properties of
+the motion (frames at 30 fps), not of the compute budget.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from repho.errors import RephoError
+
+CROSS_TARGETS = ("opponent", "as_printed")
+"""Readings of Alg. 3 line 49 (see :attr:`RecoveryConfig.cross_update_target`)."""
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    """Inputs of Alg. 2/3 and the recovery trainer. Lengths are in frames, periods in epochs."""
+
+    gamma: float = 0.99
+    """Discount factor of the stored return R (Alg. 2 line 27; S.3: 0.99)."""
+    l_valid_1: int = 25
+    """L_valid,1: a slot counts towards the switch to adaptive mode when L > this (Alg. 2 line 10)."""
+    l_valid_2: int = 40
+    """L_valid,2: in adaptive mode a rollout longer than this updates every frame it passed
+    (Alg. 2 line 23); otherwise only its start frame."""
+    m: int = 10
+    """Length margin m of the self-buffer replacement (Alg. 2 line 30) and the inter-direction
+    cross update (Alg. 3 line 48)."""
+    n1: int = 30
+    """Margin n1 for updating a direction's own tracking target (Alg. 3 line 65)."""
+    n2: int = 60
+    """Margin n2 for updating the opponent's tracking target (Alg. 3 line 68)."""
+    traverse_rsi_epochs: int = 30
+    """Traverse_RSI_Epochs: epochs of traverse RSI before adaptive mode may start (Alg. 2 line 10)."""
+    min_valid_slots: int = 3
+    """Adaptive mode needs more than this many slots with L > L_valid,1 (Alg. 2 line 10: "> 3")."""
+    cross_period: int = 10
+    """Epochs between inter-direction cross updates (Alg. 3 line 41: epoch mod 10)."""
+    track_period: int = 100
+    """Epochs between tracking-target updates (Alg. 3 line 54: epoch mod 100)."""
+    epochs: int = 2000
+    """Epochs to train; one epoch = one PPO iteration of each direction (Table S.3: 2000)."""
+    checkpoint_period: int = 100
+    """Epochs between checkpoints (each also writes an intermediate result); our choice."""
+    adaptive_sampling: bool = True
+    """Ablation switch: False keeps traverse RSI for the whole run (CLI --no-adaptive-sampling)."""
+    kinematic_update: bool = True
+    """Ablation switch: False stores the kinematic input K[t] instead of simulated states in every
+    buffer write and skips the tracking-target update, so rollouts always start from and track the
+    noisy input; lengths and returns are still stored, so adaptive sampling still works
+    (CLI --no-kinematic-update)."""
+    forward_only: bool = False
+    """Ablation switch: train the forward direction only, no dual propagation (CLI --forward-only).
+    With no opponent nothing can write slot 3, so the intra-direction update may use all 3 slots."""
+    cross_update_target: str = "opponent"
+    """Reading of Alg. 3 line 49. ``opponent``: a state that direction d reached at frame t seeds
+    the opponent's slot 3, B_self^dbar[t][3] <- {Kin_d, CP_d, L_d, R_dbar} (the compared L and the
+    kept R come from that slot). ``as_printed``: the line as printed, B_self^d[t][3] <- ...
+    (kept for the benchmark to compare)."""
+
+    def __post_init__(self) -> None:
+        positive = ("l_valid_1", "l_valid_2", "cross_period", "track_period", "epochs", "checkpoint_period")
+        for name in positive:
+            if getattr(self, name) <= 0:
+                raise RephoError(f"RecoveryConfig: {name}: must be > 0, got {getattr(self, name)}")
+        for name in ("m", "n1", "n2", "traverse_rsi_epochs", "min_valid_slots"):
+            if getattr(self, name) < 0:
+                raise RephoError(f"RecoveryConfig: {name}: must be >= 0, got {getattr(self, name)}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise RephoError(f"RecoveryConfig: gamma: must be in (0, 1], got {self.gamma}")
+        if self.cross_update_target not in CROSS_TARGETS:
+            raise RephoError(
+                f"RecoveryConfig: cross_update_target: must be one of {CROSS_TARGETS}, "
+                f"got {self.cross_update_target!r}"
+            )
+
+    def replace(self, **changes) -> RecoveryConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    @staticmethod
+    def paper() -> RecoveryConfig:
+        """S.3 and Alg. 2/3 exactly."""
+        return RecoveryConfig()
+
+    @staticmethod
+    def cpu() -> RecoveryConfig:
+        """Scaled to 2 CPU cores: ~10x fewer epochs, so the epoch-based periods shrink with them."""
+        return RecoveryConfig(
+            # 2000 epochs of 1024 envs take 16 GPU hours (S.5); 2 cores run ~64 envs, so a run of
+            # a few hours has about 200 epochs.
+            epochs=200,
+            # 30 of 2000 epochs (1.5 %) would be 3 epochs here, too few for traverse RSI with 64 envs
+            # to visit each frame of a 300-frame clip even once (64 x 3 < 300 starts); 10 epochs give
+            # each frame about two starts per direction.
+            traverse_rsi_epochs=10,
+            # Alg. 3 runs 200 cross updates in 2000 epochs; every 5 epochs keeps 40 in 200, enough
+            # for states to cross between directions several times.
+            cross_period=5,
+            # Alg. 3 runs 20 tracking-target updates in 2000 epochs; every 20 epochs keeps 10.
+            track_period=20,
+            # Checkpoints (and their intermediate results) scaled like the tracking update.
+            checkpoint_period=20,
+        )
