@@ -15,6 +15,7 @@ from repho.errors import RephoError
 
 COMMAND_MODULES = (
     "repho.cli.commands_data",
+    "repho.cli.commands_example",
 )
 """Modules that add sub-commands; each has ``register(app: typer.Typer) -> None``."""
 
