@@ -1,0 +1,108 @@
+"""PPO configuration: Table S.3 exactly (:meth:`PPOConfig.paper`) and the same method on 2 cores
+(:meth:`PPOConfig.cpu`).
+
+Table S.3 gives gamma, lambda, entropy, Adam, the two learning rates, minibatch, horizon, the bounds
+loss coefficient, the episode length and the epoch count. What it leaves out we take from
+InterMimic's teacher config (RePHO builds on InterMimic; its rl_games yaml has the same horizon 32,
+minibatch 16384 and bounds loss 10): clip 0.2, 6 mini-epochs, unclipped MSE value loss, advantage
+normalisation, observation normalisation, no gradient clipping (``truncate_grads: False``), a
+fixed Gaussian std with log-std -2.9, and a ReLU MLP [1024, 1024, 512] for both actor and critic
+(``separate: True``). PhysHOI uses [1024, 512] with the same fixed std.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from repho.errors import RephoError
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """Hyper-parameters of PPO (S.5) and of the on-policy runner."""
+
+    num_envs: int = 1024
+    """Parallel environments E (Table S.3 does not list it; the task brief and InterMimic use 1024)."""
+    horizon: int = 32
+    """Steps H collected per env before each update (Table S.3: horizon length 32)."""
+    minibatch_size: int = 16384
+    """Samples per gradient step (Table S.3: 16384); the batch H x E must be a multiple of it."""
+    mini_epochs: int = 6
+    """Passes over each collected batch (InterMimic ``mini_epochs: 6``; not in Table S.3)."""
+    max_epochs: int = 2000
+    """Collect-then-update iterations (Table S.3: number of epochs 2000)."""
+    max_episode_length: int = 300
+    """Control steps after which an episode is truncated and bootstrapped (Table S.3: 300)."""
+    gamma: float = 0.99
+    """Discount factor (Table S.3: 0.99)."""
+    gae_lambda: float = 0.95
+    """GAE lambda (Table S.3: 0.95)."""
+    clip_epsilon: float = 0.2
+    """PPO ratio clip epsilon of the S.5 surrogate (InterMimic ``e_clip: 0.2``; S.5: "a small constant")."""
+    entropy_coef: float = 0.0
+    """Entropy regularisation coefficient (Table S.3: 0.0)."""
+    bounds_loss_coef: float = 10.0
+    """Action-bounds loss coefficient (Table S.3: 10)."""
+    bounds_soft_limit: float = 1.1
+    """|mean action| above which the bounds loss starts (rl_games / InterMimic soft bound 1.1)."""
+    actor_lr: float = 2e-5
+    """Adam learning rate of the actor (Table S.3: 2e-5)."""
+    critic_lr: float = 1e-4
+    """Adam learning rate of the critic, a separate Adam optimiser (Table S.3: 1e-4)."""
+    value_loss_coef: float = 5.0
+    """Scale of the MSE value loss (InterMimic ``critic_coef: 5``; with its own Adam it barely matters)."""
+    max_grad_norm: float | None = None
+    """Global gradient-norm clip per optimiser; None = no clipping (InterMimic ``truncate_grads: False``)."""
+    normalize_advantages: bool = True
+    """Standardise advantages over the whole batch before the update (InterMimic ``normalize_advantage``)."""
+    normalize_observations: bool = True
+    """Running mean/std observation normaliser (InterMimic ``normalize_input: True``)."""
+    obs_clip: float = 5.0
+    """Normalised observations are clipped to [-obs_clip, obs_clip] (rl_games' running mean/std)."""
+    actor_hidden: tuple[int, ...] = (1024, 1024, 512)
+    """Hidden sizes of the actor mean MLP (InterMimic [1024, 1024, 512]; PhysHOI [1024, 512])."""
+    critic_hidden: tuple[int, ...] = (1024, 1024, 512)
+    """Hidden sizes of the critic MLP (separate network, same sizes as the actor in InterMimic)."""
+    activation: str = "relu"
+    """Hidden activation: ``relu``, ``elu`` or ``tanh`` (InterMimic: relu)."""
+    learn_std: bool = False
+    """False = fixed action std (InterMimic/PhysHOI ``fixed_sigma``, ``learn_sigma: False``)."""
+    init_log_std: float = -2.9
+    """Log of the action std (InterMimic ``sigma_init: -2.9``, std = 0.055 in normalised action units)."""
+    checkpoint_every: int = 100
+    """Epochs between periodic checkpoints (InterMimic ``save_frequency: 100``)."""
+    seed: int = 0
+    """Seed of torch, numpy and python RNGs for one run."""
+    device: str = "cpu"
+    """Torch device of the networks and rollout tensors (``cpu`` or ``cuda``)."""
+
+    def __post_init__(self) -> None:
+        batch = self.num_envs * self.horizon
+        if batch % self.minibatch_size != 0:
+            raise RephoError(
+                f"config: rl.minibatch_size: {self.minibatch_size} does not divide num_envs x horizon = {batch}"
+            )
+        if self.activation not in ("relu", "elu", "tanh"):
+            raise RephoError(f"config: rl.activation: unknown {self.activation!r} (relu, elu, tanh)")
+
+    @classmethod
+    def paper(cls) -> PPOConfig:
+        """Table S.3 exactly (the field defaults)."""
+        return cls()
+
+    @classmethod
+    def cpu(cls) -> PPOConfig:
+        """The same method on 2 CPU cores; every change from :meth:`paper` has its reason beside it."""
+        return replace(
+            cls.paper(),
+            # 2 cores step ~3,000 humanoid control steps/s: 128 envs x 32 steps is ~1.5 s of physics per epoch.
+            num_envs=128,
+            # keeps the paper's 2 minibatches per mini-epoch (1024 x 32 / 16384 = 128 x 32 / 2048).
+            minibatch_size=2048,
+            # the [1024, 1024, 512] MLP costs ~4x the update time of [512, 256] on CPU, and the single
+            # sequence a policy overfits needs far less capacity (PhysHOI already halves InterMimic's net).
+            actor_hidden=(512, 256),
+            critic_hidden=(512, 256),
+            # 8x fewer samples per epoch; checkpoint as often in wall time as the paper does.
+            checkpoint_every=50,
+        )

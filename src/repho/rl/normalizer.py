@@ -1,0 +1,44 @@
+"""Running mean / std observation normaliser (InterMimic/rl_games ``normalize_input``).
+
+Statistics are merged batch by batch with the parallel-variance formula (Chan et al.), kept in
+float64 buffers so they are saved in the module's ``state_dict`` (and so in checkpoints).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+
+class RunningNormalizer(nn.Module):
+    """``normalize(x) = clip((x - mean) / sqrt(var + eps), -clip, clip)`` with running statistics."""
+
+    def __init__(self, dim: int, clip: float = 5.0, eps: float = 1e-5) -> None:
+        super().__init__()
+        self.clip = clip
+        self.eps = eps
+        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(dim, dtype=torch.float64))
+        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        """Merge a batch ``x (N, dim)`` into the running statistics."""
+        x = x.to(torch.float64)
+        n = float(x.shape[0])
+        if n == 0:
+            return
+        batch_mean = x.mean(dim=0)
+        batch_var = x.var(dim=0, unbiased=False)
+        total = self.count + n
+        delta = batch_mean - self.mean
+        self.mean += delta * (n / total)
+        m2 = self.var * self.count + batch_var * n + delta.square() * (self.count * n / total)
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Normalised ``x (N, dim)`` in x's dtype (identity statistics before the first update)."""
+        std = torch.sqrt(self.var + self.eps)
+        y = (x.to(torch.float64) - self.mean) / std
+        return y.clamp(-self.clip, self.clip).to(x.dtype)

@@ -1,0 +1,129 @@
+"""The PPO agent (S.5, Table S.3): actor, critic, observation normaliser, two Adam optimisers.
+
+One :class:`PPOAgent` is one policy; the recovery instantiates two (forward and backward). The
+agent knows nothing about environments: :meth:`act` / :meth:`value` serve the runner, and
+:meth:`update` runs the mini-epochs on a filled :class:`RolloutStorage`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch import nn
+
+from repho.errors import RephoError
+from repho.rl.config import PPOConfig
+from repho.rl.gae import compute_gae
+from repho.rl.losses import approx_kl, bounds_loss, clipped_surrogate_loss, value_loss
+from repho.rl.networks import Critic, GaussianActor
+from repho.rl.normalizer import RunningNormalizer
+from repho.rl.storage import RolloutStorage
+
+
+class PPOAgent:
+    """Actor and critic with separate Adam optimisers (Table S.3: actor lr 2e-5, critic lr 1e-4)."""
+
+    def __init__(self, obs_dim: int, action_dim: int, cfg: PPOConfig) -> None:
+        self.cfg = cfg
+        self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.device = torch.device(cfg.device)
+        self.actor = GaussianActor(
+            obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std, cfg.learn_std
+        ).to(self.device)
+        self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation).to(self.device)
+        self.normalizer = RunningNormalizer(obs_dim, clip=cfg.obs_clip).to(self.device)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+
+    def normalize(self, obs: torch.Tensor, update: bool) -> torch.Tensor:
+        """Normalised observations ``(N, obs_dim)``; ``update`` merges ``obs`` into the statistics first."""
+        if not self.cfg.normalize_observations:
+            return obs
+        if update:
+            self.normalizer.update(obs)
+        return self.normalizer(obs)
+
+    @torch.no_grad()
+    def act(self, obs_norm: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """Actions ``(N, A)`` and their log-probabilities ``(N,)`` (the mean when deterministic)."""
+        mean = self.actor(obs_norm)
+        actions = mean if deterministic else self.actor.sample(mean)
+        return actions, self.actor.log_prob(mean, actions)
+
+    @torch.no_grad()
+    def value(self, obs_norm: torch.Tensor) -> torch.Tensor:
+        """``(N,)`` critic values."""
+        return self.critic(obs_norm)
+
+    def compute_returns(self, storage: RolloutStorage) -> None:
+        """Fill ``storage.advantages`` and ``storage.returns`` with GAE (terminated vs truncated)."""
+        adv, ret = compute_gae(
+            storage.rewards, storage.values, storage.next_values, storage.terminated, storage.done,
+            self.cfg.gamma, self.cfg.gae_lambda,
+        )
+        if self.cfg.normalize_advantages:
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        storage.advantages.copy_(adv)
+        storage.returns.copy_(ret)
+
+    def update(self, storage: RolloutStorage) -> dict[str, float]:
+        """GAE, then ``mini_epochs`` passes of minibatch Adam steps; returns mean losses and KL."""
+        self.compute_returns(storage)
+        cfg = self.cfg
+        sums = {"loss/actor": 0.0, "loss/critic": 0.0, "loss/bounds": 0.0, "loss/entropy": 0.0, "kl": 0.0,
+                "clip_fraction": 0.0}
+        steps = 0
+        for mb in storage.minibatches(cfg.minibatch_size, cfg.mini_epochs):
+            mean = self.actor(mb.obs)
+            log_prob = self.actor.log_prob(mean, mb.actions)
+            surrogate = clipped_surrogate_loss(log_prob, mb.old_log_prob, mb.advantages, cfg.clip_epsilon)
+            b_loss = bounds_loss(mean, cfg.bounds_soft_limit)
+            entropy = self.actor.entropy(mean).mean()
+            actor_loss = surrogate + cfg.bounds_loss_coef * b_loss - cfg.entropy_coef * entropy
+            _step(self.actor_opt, self.actor, actor_loss, cfg.max_grad_norm)
+
+            c_loss = value_loss(self.critic(mb.obs), mb.returns)
+            _step(self.critic_opt, self.critic, cfg.value_loss_coef * c_loss, cfg.max_grad_norm)
+
+            with torch.no_grad():
+                ratio = torch.exp(log_prob - mb.old_log_prob)
+                sums["clip_fraction"] += float(((ratio - 1.0).abs() > cfg.clip_epsilon).float().mean())
+                sums["kl"] += float(approx_kl(log_prob, mb.old_log_prob))
+            sums["loss/actor"] += float(surrogate.detach())
+            sums["loss/critic"] += float(c_loss.detach())
+            sums["loss/bounds"] += float(b_loss.detach())
+            sums["loss/entropy"] += float(entropy.detach())
+            steps += 1
+        return {k: v / steps for k, v in sums.items()}
+
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, normaliser and both optimisers (everything an update depends on)."""
+        return {
+            "actor": self.actor.state_dict(), "critic": self.critic.state_dict(),
+            "normalizer": self.normalizer.state_dict(),
+            "actor_opt": self.actor_opt.state_dict(), "critic_opt": self.critic_opt.state_dict(),
+            "obs_dim": self.obs_dim, "action_dim": self.action_dim,
+        }
+
+    def load_state_dict(self, state: dict[str, Any], policy_only: bool = False) -> None:
+        """Restore :meth:`state_dict`; ``policy_only`` keeps fresh optimisers (starting from pi_pre)."""
+        if (state["obs_dim"], state["action_dim"]) != (self.obs_dim, self.action_dim):
+            raise RephoError(
+                f"agent: dims: checkpoint dims (obs {state['obs_dim']}, action {state['action_dim']}) differ from "
+                f"the agent's (obs {self.obs_dim}, action {self.action_dim})"
+            )
+        self.actor.load_state_dict(state["actor"])
+        self.critic.load_state_dict(state["critic"])
+        self.normalizer.load_state_dict(state["normalizer"])
+        if not policy_only:
+            self.actor_opt.load_state_dict(state["actor_opt"])
+            self.critic_opt.load_state_dict(state["critic_opt"])
+
+
+def _step(opt: torch.optim.Optimizer, module: nn.Module, loss: torch.Tensor, max_norm: float | None) -> None:
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    if max_norm is not None:
+        nn.utils.clip_grad_norm_(module.parameters(), max_norm)
+    opt.step()

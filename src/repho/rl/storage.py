@@ -1,0 +1,68 @@
+"""Rollout storage of one horizon: H steps x E envs, filled step by step, read as minibatches."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import torch
+
+
+@dataclass
+class Minibatch:
+    """Flat samples of one gradient step (N = minibatch size)."""
+
+    obs: torch.Tensor
+    """(N, obs_dim) normalised observations."""
+    actions: torch.Tensor
+    """(N, A) actions taken."""
+    old_log_prob: torch.Tensor
+    """(N,) log-probability under the policy that collected them."""
+    advantages: torch.Tensor
+    """(N,) GAE advantages (normalised when the config says so)."""
+    returns: torch.Tensor
+    """(N,) value targets."""
+
+
+class RolloutStorage:
+    """Tensors ``(H, E, ...)`` of one horizon; step t is written with :meth:`add`."""
+
+    def __init__(self, horizon: int, num_envs: int, obs_dim: int, action_dim: int, device: str) -> None:
+        shape = (horizon, num_envs)
+        self.horizon, self.num_envs = horizon, num_envs
+        self.obs = torch.zeros(*shape, obs_dim, device=device)
+        self.actions = torch.zeros(*shape, action_dim, device=device)
+        self.log_prob = torch.zeros(shape, device=device)
+        self.values = torch.zeros(shape, device=device)
+        self.next_values = torch.zeros(shape, device=device)
+        self.rewards = torch.zeros(shape, device=device)
+        self.terminated = torch.zeros(shape, dtype=torch.bool, device=device)
+        self.done = torch.zeros(shape, dtype=torch.bool, device=device)
+        self.advantages = torch.zeros(shape, device=device)
+        self.returns = torch.zeros(shape, device=device)
+
+    def add(
+        self, t: int, obs: torch.Tensor, actions: torch.Tensor, log_prob: torch.Tensor, values: torch.Tensor,
+        rewards: torch.Tensor, terminated: torch.Tensor, done: torch.Tensor,
+    ) -> None:
+        """Write step ``t``: all arguments are ``(E, ...)``."""
+        self.obs[t] = obs
+        self.actions[t] = actions
+        self.log_prob[t] = log_prob
+        self.values[t] = values
+        self.rewards[t] = rewards
+        self.terminated[t] = terminated
+        self.done[t] = done
+
+    def minibatches(self, minibatch_size: int, mini_epochs: int) -> Iterator[Minibatch]:
+        """``mini_epochs`` random permutations of the H x E samples, cut in minibatches."""
+        n = self.horizon * self.num_envs
+        flat = (
+            self.obs.reshape(n, -1), self.actions.reshape(n, -1), self.log_prob.reshape(n),
+            self.advantages.reshape(n), self.returns.reshape(n),
+        )
+        for _ in range(mini_epochs):
+            order = torch.randperm(n, device=self.obs.device)
+            for start in range(0, n, minibatch_size):
+                idx = order[start:start + minibatch_size]
+                yield Minibatch(*(x[idx] for x in flat))
