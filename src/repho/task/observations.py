@@ -89,6 +89,8 @@ class PhysState:
     """(E, 2) left / right hand contact-force magnitude (N)."""
     joint_object_distance: torch.Tensor
     """(E, 52) per-joint minimum distance to the object points."""
+    object_points: torch.Tensor | None = None
+    """(E, P, 3) object points in world (set by :func:`phys_state_from_frame`; not observed)."""
 
 
 @dataclass(frozen=True)
@@ -192,8 +194,11 @@ def observe(s: PhysState, futures: list[RefFrames], cfg: ObservationConfig) -> t
     return torch.cat([current_features(s, cfg)] + [future_features(s, f) for f in futures], dim=-1)
 
 
-def phys_state_from_frame(frame, joint_object_distance: torch.Tensor) -> PhysState:
-    """PhysState from a :class:`repho.sim` SimFrame (body_quat -> rotation matrices)."""
+def phys_state_from_frame(frame, object_points_local: torch.Tensor) -> PhysState:
+    """PhysState from a :class:`repho.sim` SimFrame; ``object_points_local (P, 3)`` (object frame)
+    give the object points in world and the per-joint distances d (Eq. 11)."""
+    object_rot = quat_to_matrix(frame.object_quat)
+    points = torch.einsum("eij,pj->epi", object_rot, object_points_local) + frame.object_pos[:, None]
     return PhysState(
         body_pos=frame.body_pos,
         body_quat=frame.body_quat,
@@ -204,9 +209,10 @@ def phys_state_from_frame(frame, joint_object_distance: torch.Tensor) -> PhysSta
         hinge_vel=frame.hinge_vel,
         object_pos=frame.object_pos,
         object_quat=frame.object_quat,
-        object_rot=quat_to_matrix(frame.object_quat),
+        object_rot=object_rot,
         object_linvel=frame.object_linvel,
         object_angvel=frame.object_angvel,
         hand_force=frame.hand_force,
-        joint_object_distance=joint_object_distance,
+        joint_object_distance=torch.cdist(frame.body_pos, points).amin(dim=-1),
+        object_points=points,
     )

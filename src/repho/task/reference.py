@@ -1,0 +1,260 @@
+"""The tracking reference: per-frame targets of one HOISequence for both rollout directions.
+
+Directions: ``+1`` forward, ``-1`` backward. The backward reference is the time-reversed sequence:
+at reference frame t it holds the same pose, but velocities are negated (a backward rollout moves
+from frame t to t - 1 while physics runs forward). Frame indices always index the original sequence.
+
+Each direction holds its own copy of the targets, because the recovery's tracking-target buffer
+B_track (Alg. 3) replaces frames of one direction with simulated states (:meth:`Reference.replace_targets`)
+and sets its contact points (Eq. 10, :meth:`Reference.set_contact_points`). The kinematic reset
+states (for reference state initialisation) and the contact labels are never replaced.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import trimesh
+
+from repho.data.rotations import matrix_to_quat
+from repho.data.sequence import HOISequence
+from repho.data.skeleton import LEFT_HAND, RIGHT_HAND
+from repho.errors import RephoError
+from repho.task.config import TaskConfig
+from repho.task.observations import RefFrames
+from repho.task.torch_rotations import quat_to_matrix
+
+HAND_JOINTS: tuple[int, ...] = tuple(LEFT_HAND) + tuple(RIGHT_HAND)
+"""(32,) SMPL-H joints that hold contact points: left wrist + 15 fingers, then the right ones."""
+
+NO_CONTACT_POINT = -1
+"""Contact-point entry of a hand joint without a paired object point."""
+
+
+def direction_index(direction: int | np.ndarray | torch.Tensor) -> np.ndarray | torch.Tensor:
+    """+1 -> 0, -1 -> 1 (index of the direction axis of the stored targets)."""
+    return (1 - direction) // 2
+
+
+def _check_direction(direction) -> None:
+    values = torch.as_tensor(direction).flatten().tolist()
+    if any(v not in (1, -1) for v in values):
+        raise RephoError(f"reference: direction: must be +1 (forward) or -1 (backward), got {sorted(set(values))}")
+
+
+@dataclass(frozen=True)
+class Targets:
+    """Targets of n frames in one direction (numpy or torch), e.g. taken from simulated states."""
+
+    body_pos: np.ndarray
+    """(n, 52, 3) world body positions, SMPL-H order."""
+    body_quat: np.ndarray
+    """(n, 52, 4) world body orientations, wxyz."""
+    hinge: np.ndarray
+    """(n, 51, 3) hinge angles."""
+    object_pos: np.ndarray
+    """(n, 3)."""
+    object_quat: np.ndarray
+    """(n, 4) wxyz."""
+    object_linvel: np.ndarray
+    """(n, 3) object linear velocity in the time of the rollout they came from."""
+
+
+class Reference:
+    """Per-frame targets for both directions, as torch tensors on one device.
+
+    Stored tensors have a leading direction axis of 2 (0 forward, 1 backward) and a frame axis T.
+    """
+
+    def __init__(
+        self,
+        fps: float,
+        targets: Targets,
+        contact: np.ndarray,
+        object_points: np.ndarray,
+        kinematic_states: np.ndarray,
+        velocity_columns: slice,
+        device: str | torch.device = "cpu",
+        notes: tuple[str, ...] = (),
+    ) -> None:
+        """Build from forward-time targets (T frames); see :func:`build_reference` for a sequence.
+
+        Args:
+            fps: frames per second of the sequence.
+            targets: forward targets of all T frames.
+            contact: (T, 2) bool reference hand contact labels (left, right).
+            object_points: (P, 3) object surface points in the object frame.
+            kinematic_states: (T, S) float64 simulator states of the reference frames, forward time.
+            velocity_columns: the state columns holding velocities (negated for the backward direction).
+            device: where the tensors live.
+            notes: messages for the user about how the reference was made (e.g. label source).
+        """
+        self.fps = float(fps)
+        self.device = torch.device(device)
+        self.notes = notes
+        f32 = self._tensor
+
+        def both(a):
+            return torch.stack([f32(a), f32(a)]).contiguous()
+
+        self.object_points = f32(object_points)
+        self.contact = torch.as_tensor(np.asarray(contact, dtype=bool), device=self.device)
+        self.body_pos = both(targets.body_pos)
+        self.body_quat = both(targets.body_quat)
+        self.hinge = both(targets.hinge)
+        self.object_pos = both(targets.object_pos)
+        self.object_quat = both(targets.object_quat)
+        self.object_linvel = both(targets.object_linvel)
+        self.object_linvel[1] *= -1.0
+        self.body_rot = quat_to_matrix(self.body_quat)
+        self.object_rot = quat_to_matrix(self.object_quat)
+        self.distance = self._distance(self.body_pos, self.object_pos, self.object_rot)
+        t = self.num_frames
+        self.contact_points = torch.full((2, t, len(HAND_JOINTS)), NO_CONTACT_POINT, dtype=torch.long, device=self.device)
+        states = np.asarray(kinematic_states, dtype=np.float64)
+        if states.shape[0] != t:
+            raise RephoError(f"reference: kinematic_states: {states.shape[0]} frames, expected {t}")
+        self._kinematic_states = states
+        self._velocity_columns = velocity_columns
+
+    def _tensor(self, a) -> torch.Tensor:
+        return torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)
+
+    @property
+    def num_frames(self) -> int:
+        """T."""
+        return int(self.body_pos.shape[1])
+
+    @property
+    def num_points(self) -> int:
+        """P, object points used for the S.6 (i) rule, Eq. 10 and Eq. 11."""
+        return int(self.object_points.shape[0])
+
+    def _distance(self, body_pos: torch.Tensor, object_pos: torch.Tensor, object_rot: torch.Tensor) -> torch.Tensor:
+        """(..., 52) per-joint minimum distance to the object points (d_hat of Eq. 11)."""
+        lead = body_pos.shape[:-2]
+        pts = self.world_points(object_pos.reshape(-1, 3), object_rot.reshape(-1, 3, 3))
+        d = torch.cdist(body_pos.reshape(-1, body_pos.shape[-2], 3), pts).amin(dim=-1)
+        return d.reshape(lead + (body_pos.shape[-2],))
+
+    def world_points(self, object_pos: torch.Tensor, object_rot: torch.Tensor) -> torch.Tensor:
+        """(E, 3) positions and (E, 3, 3) rotations -> (E, P, 3) object points in world."""
+        return torch.einsum("eij,pj->epi", object_rot, self.object_points) + object_pos[:, None]
+
+    def clamp(self, frames: torch.Tensor) -> torch.Tensor:
+        """Frame indices clamped to [0, T - 1]."""
+        return frames.clamp(0, self.num_frames - 1)
+
+    def frames(self, frames: torch.Tensor, direction: torch.Tensor) -> RefFrames:
+        """Targets at ``frames (E,)`` (long, clamped) for per-env ``direction (E,)`` (+1 / -1)."""
+        d = direction_index(direction.long())
+        f = self.clamp(frames.long())
+        return RefFrames(
+            body_pos=self.body_pos[d, f],
+            body_quat=self.body_quat[d, f],
+            body_rot=self.body_rot[d, f],
+            hinge=self.hinge[d, f],
+            object_pos=self.object_pos[d, f],
+            object_quat=self.object_quat[d, f],
+            object_rot=self.object_rot[d, f],
+            object_linvel=self.object_linvel[d, f],
+            distance=self.distance[d, f],
+            contact=self.contact[f],
+        )
+
+    def reference_points(self, frames: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+        """(E, P, 3) reference object points at ``frames`` (for the S.6 (i) rule)."""
+        d = direction_index(direction.long())
+        f = self.clamp(frames.long())
+        return self.world_points(self.object_pos[d, f], self.object_rot[d, f])
+
+    def contact_points_at(self, frames: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+        """(E, 32) contact points (object point index per hand joint, -1 none) for Eq. 10."""
+        return self.contact_points[direction_index(direction.long()), self.clamp(frames.long())]
+
+    def kinematic_states(self, frames: np.ndarray, direction: int) -> np.ndarray:
+        """(n, S) float64 simulator states of the reference at ``frames`` (reference state init).
+
+        Backward states have their velocities negated (the time-reversed reference).
+        """
+        _check_direction(direction)
+        states = self._kinematic_states[np.asarray(frames, dtype=np.int64)].copy()
+        if direction == -1:
+            states[:, self._velocity_columns] *= -1.0
+        return states
+
+    def replace_targets(self, direction: int, frames: np.ndarray, targets: Targets, source_direction: int | None = None) -> None:
+        """Overwrite the targets of ``frames (n,)`` in ``direction`` (B_track update, Alg. 3).
+
+        ``source_direction`` is the direction of the rollout the targets came from (default: the
+        same); the object velocity is negated when it differs. Per-joint distances are recomputed.
+        """
+        _check_direction(direction)
+        src = direction if source_direction is None else source_direction
+        _check_direction(src)
+        d = int(direction_index(direction))
+        f = torch.as_tensor(np.asarray(frames, dtype=np.int64), device=self.device)
+        t32 = self._tensor
+        self.body_pos[d, f] = t32(targets.body_pos)
+        self.body_quat[d, f] = t32(targets.body_quat)
+        self.body_rot[d, f] = quat_to_matrix(self.body_quat[d, f])
+        self.hinge[d, f] = t32(targets.hinge)
+        self.object_pos[d, f] = t32(targets.object_pos)
+        self.object_quat[d, f] = t32(targets.object_quat)
+        self.object_rot[d, f] = quat_to_matrix(self.object_quat[d, f])
+        self.object_linvel[d, f] = t32(targets.object_linvel) * (1.0 if src == direction else -1.0)
+        self.distance[d, f] = self._distance(self.body_pos[d, f], self.object_pos[d, f], self.object_rot[d, f])
+
+    def set_contact_points(self, direction: int, table: np.ndarray) -> None:
+        """Set the (T, 32) contact-point table of ``direction`` (-1 = none; Eq. 10 uses it)."""
+        _check_direction(direction)
+        table = torch.as_tensor(np.asarray(table, dtype=np.int64), device=self.device)
+        if table.shape != (self.num_frames, len(HAND_JOINTS)):
+            raise RephoError(f"reference: contact points: shape {tuple(table.shape)}, expected ({self.num_frames}, 32)")
+        if (table >= self.num_points).any() or (table < NO_CONTACT_POINT).any():
+            raise RephoError(f"reference: contact points: index out of range [-1, {self.num_points})")
+        self.contact_points[int(direction_index(direction))] = table
+
+
+def sample_object_points(seq: HOISequence, count: int, seed: int) -> np.ndarray:
+    """(count, 3) points on the object's surface (object frame), area-uniform, seeded."""
+    mesh = trimesh.Trimesh(seq.object_vertices, seq.object_faces, process=False)
+    if mesh.area <= 0:
+        raise RephoError(f"{seq.source or '<sequence>'}: object_faces: the object mesh has no surface area")
+    points, _ = trimesh.sample.sample_surface(mesh, count, seed=seed)
+    return np.asarray(points, dtype=np.float64)
+
+
+def finite_difference(x: np.ndarray, fps: float) -> np.ndarray:
+    """(T, ...) -> (T, ...) time derivative: central differences inside, one-sided at the ends."""
+    return np.gradient(np.asarray(x, dtype=np.float64), 1.0 / fps, axis=0)
+
+
+def reference_contact(seq: HOISequence, joint_pos: np.ndarray) -> tuple[np.ndarray, tuple[str, ...]]:
+    """(T, 2) reference hand labels: the sequence's own, else from the hand joints (< 1 cm, S.2)."""
+    if seq.contact is not None:
+        return seq.contact, ()
+    from repho.data.contact import hand_contact_from_joints
+
+    labels, warning = hand_contact_from_joints(
+        joint_pos, seq.object_rot, seq.object_pos, seq.object_vertices, seq.object_faces
+    )
+    return labels, (warning,)
+
+
+def forward_targets(seq: HOISequence, hinge: np.ndarray) -> tuple[Targets, np.ndarray]:
+    """Forward targets of a sequence (FK positions/orientations) and its (T, 52, 3) joint positions."""
+    from repho.data.kinematics import forward_kinematics
+
+    pos, rot = forward_kinematics(seq.root_pos, seq.joint_rot, seq.skeleton_offsets)
+    targets = Targets(
+        body_pos=pos,
+        body_quat=matrix_to_quat(rot),
+        hinge=hinge,
+        object_pos=seq.object_pos,
+        object_quat=matrix_to_quat(seq.object_rot),
+        object_linvel=finite_difference(seq.object_pos, seq.fps),
+    )
+    return targets, pos
