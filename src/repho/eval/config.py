@@ -60,8 +60,10 @@ class MetricConfig:
     """Points sampled on each surface for Chamfer distances (VisTracker protocol: 10,000)."""
     align_window: int
     """Frames per similarity alignment window (VisTracker protocol: 300)."""
-    penetration_samples: int
-    """Human surface points per frame tested for penetration into the object."""
+    align_samples: int
+    """Corresponding points per part (human, object) and frame used to fit each window's similarity."""
+    failure_object_points: int
+    """Object surface points for S.6 rule (i) (the task's ``TaskConfig.num_object_points``)."""
     contact_distance: float
     """A hand is in contact when its surface comes within this distance (m) of the object (1 cm, FORMATS.md)."""
     ground_contact_height: float
@@ -77,7 +79,8 @@ class MetricConfig:
 METRICS = MetricConfig(
     surface_samples=10_000,
     align_window=300,
-    penetration_samples=2_000,
+    align_samples=500,
+    failure_object_points=512,
     contact_distance=0.01,
     ground_contact_height=0.05,
     support_distance=0.02,

@@ -1,0 +1,233 @@
+"""Evaluate one predicted sequence (success, 3D accuracy, plausibility); aggregate; format tables.
+
+Conventions (docs/metrics.md): success is measured against the kinematic input ``ref`` (S.6);
+3D accuracy against the ground truth ``gt`` on successful frames only, after one similarity per
+``align_window`` frames (VisTracker protocol); plausibility on every frame of the prediction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from repho.data.kinematics import forward_kinematics
+from repho.data.sequence import HOISequence
+from repho.data.skeleton import FEET
+from repho.errors import RephoError
+from repho.eval import accuracy, plausibility
+from repho.eval.alignment import align_windows
+from repho.eval.config import METRICS, MetricConfig
+from repho.eval.success import segments, sr_b, sr_f, success_mask
+from repho.eval.surface import human_surface, sample_mesh
+from repho.task.config import TerminationConfig
+
+CM = 100.0
+HUMAN_SURFACE = "collision-geoms"
+"""Which human surface the metrics use (no SMPL-H body model path yet: the humanoid collision geoms, eval/surface.py)."""
+
+ACCURACY_KEYS = ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "mpjpe_world_cm", "object_pos_cm",
+                 "object_rot_deg", "accel_err_ms2")
+"""3D metrics vs ground truth, averaged over successful frames."""
+PLAUSIBILITY_KEYS = ("penetration_mean_cm", "penetration_max_cm", "ground_penetration_mean_cm",
+                     "ground_penetration_max_cm", "foot_skating_cm", "object_floating_pct",
+                     "contact_precision", "contact_recall", "jitter_ms2")
+"""Plausibility metrics of the prediction, over all its frames."""
+
+
+@dataclass
+class SequenceEvaluation:
+    """Everything measured on one predicted sequence."""
+
+    metrics: dict[str, float | int | bool | str | None]
+    """Flat JSON-able metrics (keys in ACCURACY_KEYS, PLAUSIBILITY_KEYS and the success keys)."""
+    success: np.ndarray
+    """(T,) bool per-frame success (S.6)."""
+    failures: list[dict[str, int | None]]
+    """Per simulated piece, the first frame each S.6 rule fired (None: never)."""
+    curves: dict[str, np.ndarray] = field(default_factory=dict)
+    """Per-frame curves for plots: (T,) float with NaN where undefined, or (T, 2) bool contacts."""
+
+
+def _check_compatible(pred: HOISequence, other: HOISequence, role: str) -> None:
+    if other.num_frames != pred.num_frames:
+        raise RephoError(f"{other.source or role}: {role}: has {other.num_frames} frames but the prediction "
+                         f"has {pred.num_frames}")
+    if other.object_vertices.shape != pred.object_vertices.shape:
+        raise RephoError(f"{other.source or role}: object_vertices: {role} object mesh has "
+                         f"{other.object_vertices.shape[0]} vertices, prediction {pred.object_vertices.shape[0]}")
+
+
+def _fk(seq: HOISequence) -> tuple[np.ndarray, np.ndarray]:
+    return forward_kinematics(seq.root_pos, seq.joint_rot, seq.skeleton_offsets)
+
+
+def _object_points(seq: HOISequence, local: np.ndarray) -> np.ndarray:
+    return np.einsum("tij,nj->tni", seq.object_rot, local) + seq.object_pos[:, None]
+
+
+def _mean(x: np.ndarray, scale: float = 1.0) -> float | None:
+    return float(np.mean(x) * scale) if np.size(x) else None
+
+
+def _max(x: np.ndarray, scale: float = 1.0) -> float | None:
+    return float(np.max(x) * scale) if np.size(x) else None
+
+
+def evaluate_sequence(
+    pred: HOISequence,
+    ref: HOISequence,
+    gt: HOISequence | None = None,
+    hand_contact: np.ndarray | None = None,
+    simulated: np.ndarray | None = None,
+    cfg: MetricConfig = METRICS,
+    termination: TerminationConfig = TerminationConfig(),
+) -> SequenceEvaluation:
+    """Evaluate ``pred`` against its kinematic input ``ref`` (success) and ``gt`` (accuracy).
+
+    Args:
+        pred: the predicted (e.g. simulated) sequence.
+        ref: the kinematic input the method tracked; the S.6 rules compare against it.
+        gt: the ground truth; without it the accuracy metrics are None.
+        hand_contact: (T, 2) bool simulated hand contact (force sensors), used by S.6 rule (ii) and the
+            contact precision / recall. None (a kinematic prediction): rule (ii) uses the
+            prediction's own contact labels (geometric contact when it has none) and precision /
+            recall use geometric contact (a hand sample within ``cfg.contact_distance`` of the object).
+        simulated: (T,) bool frames produced by simulation (None: all); others count as failures.
+        cfg: sampling and thresholds; termination: the S.6 thresholds.
+    """
+    _check_compatible(pred, ref, "reference")
+    if gt is not None:
+        _check_compatible(pred, gt, "ground truth")
+    t = pred.num_frames
+    surface = human_surface((gt or ref).skeleton_offsets, cfg.surface_samples, cfg.seed)
+    obj = sample_mesh(pred.object_vertices, pred.object_faces, cfg.surface_samples, cfg.seed)
+    pred_pos, pred_rot = _fk(pred)
+    ref_pos, _ = _fk(ref)
+    pred_h = surface.points(pred_pos, pred_rot, pred.skeleton_offsets)
+
+    obj_tree = cKDTree(obj.points)
+    signed = plausibility.signed_distance(
+        plausibility.to_object_frame(pred_h, pred.object_pos, pred.object_rot), obj, obj_tree)
+    hands = [signed[:, surface.hand == k] for k in (1, 2)]
+    geometric = plausibility.hand_contact_from_distance(hands, cfg.contact_distance)
+    if hand_contact is not None:
+        contact = rule_contact = np.asarray(hand_contact, dtype=bool)
+    else:
+        contact = geometric
+        rule_contact = pred.contact if pred.contact is not None else geometric
+    ref_contact = ref.contact if ref.contact is not None else np.zeros((t, 2), dtype=bool)
+
+    fail_pts = obj.points[: cfg.failure_object_points]
+    success, failures = success_mask(
+        pred_pos, ref_pos, _object_points(pred, fail_pts), _object_points(ref, fail_pts),
+        rule_contact, ref_contact, pred.root_pos[:, 2], simulated, termination,
+    )
+    frames = np.flatnonzero(success)
+    metrics: dict[str, float | int | bool | str | None] = {
+        "num_frames": t,
+        "successful_frames": int(frames.size),
+        "sr_f": sr_f([success]),
+        "tracked_end_to_end": bool(success.all()),
+        "segments": ";".join(f"{a}-{b}" for a, b in segments(success)),
+        "human_surface": HUMAN_SURFACE,
+    }
+    curves: dict[str, np.ndarray] = {"success": success.astype(float)}
+
+    metrics.update(dict.fromkeys(ACCURACY_KEYS))
+    if gt is not None and frames.size:
+        gt_pos, gt_rot = _fk(gt)
+        gt_h = surface.points(gt_pos, gt_rot, gt.skeleton_offsets)
+        pred_o, gt_o = _object_points(pred, obj.points), _object_points(gt, obj.points)
+        hs = max(1, pred_h.shape[1] // cfg.align_samples)
+        os_ = max(1, pred_o.shape[1] // cfg.align_samples)
+        sims = align_windows([pred_h[:, ::hs], pred_o[:, ::os_]], [gt_h[:, ::hs], gt_o[:, ::os_]],
+                             frames, cfg.align_window)
+        per_frame = {
+            "human_cd_cm": accuracy.aligned_chamfer(pred_h[frames], gt_h[frames], sims) * CM,
+            "object_cd_cm": accuracy.aligned_chamfer(pred_o[frames], gt_o[frames], sims) * CM,
+            "mpjpe_cm": accuracy.mpjpe(accuracy.apply_per_frame(pred_pos[frames], sims), gt_pos[frames]) * CM,
+            "mpjpe_world_cm": accuracy.mpjpe(pred_pos[frames], gt_pos[frames]) * CM,
+            "object_pos_cm": accuracy.object_position_error(
+                accuracy.apply_per_frame(pred.object_pos[frames, None], sims)[:, 0], gt.object_pos[frames]) * CM,
+            "object_rot_deg": np.degrees(accuracy.object_rotation_error(
+                pred.object_rot[frames], gt.object_rot[frames], sims)),
+        }
+        for key, values in per_frame.items():
+            metrics[key] = _mean(values)
+            curve = np.full(t, np.nan)
+            curve[frames] = values
+            curves[key] = curve
+        metrics["accel_err_ms2"] = _mean(accuracy.acceleration_error(pred_pos, gt_pos, pred.fps, frames))
+
+    pen = plausibility.penetration_depth(signed)
+    ground = plausibility.ground_penetration(pred_h)
+    obj_world = pred.object_vertices_world()
+    distance = np.maximum(signed, 0.0).min(axis=1)
+    floating = plausibility.object_floating(distance, obj_world[..., 2].min(axis=1),
+                                            cfg.support_distance, cfg.float_height)
+    labels = gt.contact if gt is not None and gt.contact is not None else ref.contact
+    precision, recall = (None, None) if labels is None else plausibility.precision_recall(contact, labels)
+    metrics.update({
+        "penetration_mean_cm": _mean(pen, CM),
+        "penetration_max_cm": _max(pen, CM),
+        "ground_penetration_mean_cm": _mean(ground, CM),
+        "ground_penetration_max_cm": _max(ground, CM),
+        "object_ground_penetration_max_cm": _max(plausibility.ground_penetration(obj_world), CM),
+        "foot_skating_cm": _mean(plausibility.foot_skating(pred_pos[:, list(FEET)], cfg.ground_contact_height), CM),
+        "object_floating_pct": 100.0 * float(floating.mean()),
+        "contact_precision": precision,
+        "contact_recall": recall,
+        "jitter_ms2": plausibility.jitter(pred_pos, pred.fps),
+    })
+    curves.update({"penetration_cm": pen * CM, "hand_contact": contact, "ref_contact": ref_contact})
+    if labels is not None:
+        curves["label_contact"] = labels
+    return SequenceEvaluation(metrics=metrics, success=success, failures=failures, curves=curves)
+
+
+def aggregate(evaluations: list[SequenceEvaluation]) -> dict[str, float | int | None]:
+    """Method-level numbers: SR-B and SR-F (S.6) over the sequences, 3D metrics weighted by each
+    sequence's successful frames, plausibility metrics averaged over sequences."""
+    out: dict[str, float | int | None] = {
+        "sequences": len(evaluations),
+        "sr_b": sr_b([e.success for e in evaluations]),
+        "sr_f": sr_f([e.success for e in evaluations]),
+    }
+    for key in ACCURACY_KEYS:
+        pairs = [(e.metrics[key], e.metrics["successful_frames"]) for e in evaluations if e.metrics[key] is not None]
+        weight = sum(w for _, w in pairs)
+        out[key] = sum(v * w for v, w in pairs) / weight if weight else None
+    for key in PLAUSIBILITY_KEYS:
+        values = [e.metrics[key] for e in evaluations if e.metrics[key] is not None]
+        out[key] = float(np.mean(values)) if values else None
+    return out
+
+
+TABLE_COLUMNS = (("sr_b", "SR-B ↑"), ("sr_f", "SR-F ↑"), ("human_cd_cm", "CD-H cm ↓"),
+                 ("object_cd_cm", "CD-O cm ↓"), ("mpjpe_cm", "MPJPE cm ↓"), ("object_pos_cm", "Obj-pos cm ↓"),
+                 ("object_rot_deg", "Obj-rot ° ↓"), ("accel_err_ms2", "Acc-err m/s² ↓"),
+                 ("penetration_mean_cm", "Pen cm ↓"), ("penetration_max_cm", "Pen-max cm ↓"),
+                 ("ground_penetration_mean_cm", "Ground cm ↓"), ("foot_skating_cm", "Skate cm ↓"),
+                 ("object_floating_pct", "Float % ↓"), ("contact_precision", "C-prec ↑"),
+                 ("contact_recall", "C-rec ↑"), ("jitter_ms2", "Jitter m/s² ↓"))
+"""(metric key, column header) of the benchmark table: Table S.4's SR columns widened."""
+
+
+def _fmt(value: float | int | None, key: str) -> str:
+    if value is None:
+        return "–"
+    if key.startswith("contact_"):
+        return f"{value:.2f}"
+    return f"{value:.1f}"
+
+
+def markdown_table(rows: dict[str, dict[str, float | int | None]]) -> str:
+    """A markdown table with one row per method (``rows``: method -> aggregate())."""
+    header = "| Method | " + " | ".join(h for _, h in TABLE_COLUMNS) + " |"
+    rule = "|---|" + "---:|" * len(TABLE_COLUMNS)
+    lines = [header, rule]
+    for method, agg in rows.items():
+        lines.append(f"| {method} | " + " | ".join(_fmt(agg.get(k), k) for k, _ in TABLE_COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
