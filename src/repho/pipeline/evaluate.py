@@ -1,0 +1,39 @@
+"""``repho evaluate``: metrics of one finished run folder or one sequence file.
+
+A run folder is evaluated against its own kinematic input (S.6 rules) with its simulated-frame
+mask and simulated hand contact; a plain sequence file is a kinematic prediction, checked against
+``ref`` (default ``gt``, else itself).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from repho.data.loaders.registry import LoadOptions, load_sequence
+from repho.data.sequence import HOISequence
+from repho.eval.config import METRICS, MetricConfig
+from repho.eval.report import SequenceEvaluation, evaluate_sequence
+from repho.pipeline.run_result import is_run_folder, read_run_result
+
+
+def _load(path: Path | None) -> HOISequence | None:
+    return None if path is None else load_sequence(path, None, LoadOptions()).sequence
+
+
+def evaluate_path(pred: Path, gt: Path | None = None, ref: Path | None = None,
+                  cfg: MetricConfig = METRICS) -> SequenceEvaluation:
+    """Evaluate a run folder or a sequence file (see the module docstring)."""
+    gt_seq = _load(gt)
+    if is_run_folder(Path(pred)):
+        run = read_run_result(Path(pred))
+        reference = _load(ref) or run.input
+        return evaluate_sequence(run.output, reference, gt_seq, run.hand_contact, run.simulated, cfg)
+    pred_seq = _load(pred)
+    reference = _load(ref) or gt_seq or pred_seq
+    return evaluate_sequence(pred_seq, reference, gt_seq, None, None, cfg)
+
+
+def summary(evaluation: SequenceEvaluation) -> dict[str, Any]:
+    """The JSON payload of ``repho evaluate``: metrics plus the per-piece rule frames."""
+    return {**evaluation.metrics, "failures": evaluation.failures}
