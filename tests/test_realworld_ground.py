@@ -1,0 +1,97 @@
+"""Ground plane estimation and the camera -> z-up world transform; gap filling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from repho.data.config import GroundConfig
+from repho.data.fill_gaps import fill_axis_angles, fill_positions
+from repho.data.ground import (
+    estimate_ground,
+    fit_plane,
+    foot_support_points,
+    parse_up_axis,
+    world_from_ground,
+)
+from repho.errors import RephoError
+
+CFG = GroundConfig()
+
+
+def _floor_points(n, tilt_deg, height, rng):
+    """Points on a floor 2 m x 2 m seen from a camera pitched by tilt_deg (y down)."""
+    cam = Rotation.from_euler("x", tilt_deg, degrees=True)
+    world = np.stack([rng.uniform(-1, 1, n), np.full(n, height), rng.uniform(2, 4, n)], 1)
+    return cam.apply(world), cam.apply([0.0, -1.0, 0.0])
+
+
+def test_plane_fit_recovers_tilt_and_height_despite_lifted_outliers():
+    rng = np.random.default_rng(0)
+    pts, up = _floor_points(200, 25.0, 1.2, rng)
+    lifted = pts[:40] - 0.4 * up  # an object carried 40 cm above the floor
+    n, d, inl, degenerate = fit_plane(np.concatenate([pts, lifted]), np.array([0.0, -1.0, 0.0]), CFG)
+    assert not degenerate
+    assert np.degrees(np.arccos(n @ up)) < 0.5
+    assert abs(d + 1.2) < 1e-3  # n . p = -1.2 for floor points (camera y down)
+    assert inl[:200].all() and not inl[200:].any()
+
+
+def test_world_transform_puts_the_plane_at_z0_with_normal_up():
+    n = np.array([0.0, -np.cos(0.3), np.sin(0.3)])
+    rot, t = world_from_ground(n, 0.7)
+    assert np.allclose(rot @ rot.T, np.eye(3)) and np.isclose(np.linalg.det(rot), 1.0)
+    assert np.allclose(rot @ n, [0, 0, 1])
+    p = 0.7 * n + np.array([1.0, 0, 0])  # a point on the plane
+    assert np.isclose((rot @ p + t)[2], 0.0)
+    rot0, _ = world_from_ground(np.array([0.0, -1.0, 0.0]), 0.0)
+    assert np.allclose(rot0, [[1, 0, 0], [0, 0, 1], [0, -1, 0]])  # x = cam x, y = cam z (forward), z = -cam y
+
+
+def test_degenerate_support_keeps_the_fallback_up():
+    pts = np.array([[0.0, 1.0, 3.0], [0.1, 1.0, 3.0], [0.0, 1.0, 3.05]] * 10)
+    fallback = np.array([0.0, -np.cos(0.2), np.sin(0.2)])
+    n, d, inl, degenerate = fit_plane(pts, np.array([0.0, -1.0, 0.0]), CFG, fallback)
+    assert degenerate and np.allclose(n, fallback)
+
+
+def test_foot_support_points_take_the_lower_of_ankle_and_toe():
+    j = np.zeros((1, 52, 3))
+    j[0, 7] = [0, 0, 0.10]
+    j[0, 10] = [0.1, 0, 0.02]  # left toe lower
+    j[0, 8] = [0, 0, 0.05]
+    j[0, 11] = [0.1, 0, 0.30]  # right ankle lower
+    pts = foot_support_points(j, np.array([0.0, 0.0, 1.0]))
+    assert np.allclose(pts, [[0.1, 0, 0.02], [0, 0, 0.05]])
+
+
+def test_overrides_fix_normal_and_height():
+    j = np.zeros((4, 52, 3))
+    j[:, :, 1] = 1.0  # all feet at camera y = 1
+    fit = estimate_ground(j, None, CFG, up_axis="-y")
+    assert np.allclose(fit.normal, [0, -1, 0]) and np.isclose(fit.height, -1.0)
+    fit2 = estimate_ground(j, None, CFG, up_axis="-y", ground_height=-0.5)
+    assert np.isclose(fit2.height, -0.5) and "--ground-height" in fit2.source
+    assert "residual" in fit.summary()
+
+
+def test_parse_up_axis():
+    assert np.allclose(parse_up_axis("-y"), [0, -1, 0])
+    assert np.allclose(parse_up_axis("+z"), [0, 0, 1])
+    assert np.allclose(parse_up_axis("0,0,2"), [0, 0, 1])
+    with pytest.raises(RephoError, match="--up-axis"):
+        parse_up_axis("up")
+
+
+def test_fill_positions_is_linear_between_valid_neighbours_and_copies_at_the_ends():
+    x = np.array([[0.0], [9.0], [9.0], [3.0], [9.0]])
+    valid = np.array([True, False, False, True, False])
+    assert np.allclose(fill_positions(x, valid)[:, 0], [0.0, 1.0, 2.0, 3.0, 3.0])
+
+
+def test_fill_rotations_slerps_halfway():
+    aa = np.zeros((3, 1, 3))
+    aa[2, 0] = [0, 0, 1.0]
+    out = fill_axis_angles(aa, np.array([True, False, True]))
+    assert np.allclose(out[1, 0], [0, 0, 0.5])
