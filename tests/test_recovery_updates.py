@@ -150,14 +150,20 @@ def setup_cross():
     return f, bw
 
 
+def reverse(states: np.ndarray) -> np.ndarray:
+    out = states.copy()
+    out[:, 1] *= -1.0  # column 1 plays the velocity
+    return out
+
+
 def test_inter_cross_update_seeds_opponent_slot_3():
     cfg = RecoveryConfig(m=10)
     f, bw = setup_cross()
-    written = inter_cross_update(f, bw, cfg, epoch=10, kin_states=kin())
+    written = inter_cross_update(f, bw, cfg, epoch=10, kin_states={1: kin(), -1: kin()}, time_reversed=reverse)
     assert written == {FORWARD: 1, BACKWARD: 1}
     assert bw.self_.length[4].tolist() == [0, 0, 20]
     assert bw.self_.ret[4, INTER_SLOT] == 0.7  # keeps the opponent's R
-    assert bw.self_.state[4, INTER_SLOT].tolist() == [44.0, 4.0]
+    assert bw.self_.state[4, INTER_SLOT].tolist() == [44.0, -4.0]  # velocities time-reversed
     assert bw.self_.cp[4, INTER_SLOT, 3] == 7
     assert (bw.self_.writer[4, INTER_SLOT], bw.self_.epoch[4, INTER_SLOT]) == (FORWARD, 10)
     assert f.self_.length[6].tolist() == [0, 0, 15]
@@ -169,16 +175,17 @@ def test_inter_cross_update_boundary_needs_more_than_m():
     cfg = RecoveryConfig(m=10)
     f, bw = setup_cross()
     f.cross.length[4] = [15, 0, 0]  # 15 = 5 + m: not written
-    inter_cross_update(f, bw, cfg, epoch=10, kin_states=kin())
+    inter_cross_update(f, bw, cfg, epoch=10, kin_states={1: kin(), -1: kin()}, time_reversed=reverse)
     assert bw.self_.length[4, INTER_SLOT] == 5
 
 
 def test_inter_cross_update_as_printed_writes_own_slot_3():
     cfg = RecoveryConfig(m=10, cross_update_target="as_printed")
     f, bw = setup_cross()
-    inter_cross_update(f, bw, cfg, epoch=10, kin_states=kin())
+    inter_cross_update(f, bw, cfg, epoch=10, kin_states={1: kin(), -1: kin()}, time_reversed=reverse)
     assert f.self_.length[4].tolist() == [0, 0, 20]
     assert f.self_.ret[4, INTER_SLOT] == 0.7  # R_dbar, the opponent's
+    assert f.self_.state[4, INTER_SLOT].tolist() == [44.0, 4.0]  # own state: not reversed
     assert bw.self_.length[4, INTER_SLOT] == 5
 
 

@@ -20,7 +20,8 @@ CROSS_TARGETS = ("opponent", "as_printed")
 
 @dataclass(frozen=True)
 class RecoveryConfig:
-    """Inputs of Alg. 2/3 and the recovery trainer. Lengths are in frames, periods in epochs."""
+    """Inputs of Alg. 2/3 and the recovery trainer. Lengths are in frames, periods in epochs
+    (one epoch = one PPO iteration of each direction)."""
 
     gamma: float = 0.99
     """Discount factor of the stored return R (Alg. 2 line 27; S.3: 0.99)."""
@@ -44,10 +45,6 @@ class RecoveryConfig:
     """Epochs between inter-direction cross updates (Alg. 3 line 41: epoch mod 10)."""
     track_period: int = 100
     """Epochs between tracking-target updates (Alg. 3 line 54: epoch mod 100)."""
-    epochs: int = 2000
-    """Epochs to train; one epoch = one PPO iteration of each direction (Table S.3: 2000)."""
-    checkpoint_period: int = 100
-    """Epochs between checkpoints (each also writes an intermediate result); our choice."""
     adaptive_sampling: bool = True
     """Ablation switch: False keeps traverse RSI for the whole run (CLI --no-adaptive-sampling)."""
     kinematic_update: bool = True
@@ -65,7 +62,7 @@ class RecoveryConfig:
     (kept for the benchmark to compare)."""
 
     def __post_init__(self) -> None:
-        positive = ("l_valid_1", "l_valid_2", "cross_period", "track_period", "epochs", "checkpoint_period")
+        positive = ("l_valid_1", "l_valid_2", "cross_period", "track_period")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise RephoError(f"RecoveryConfig: {name}: must be > 0, got {getattr(self, name)}")
@@ -91,20 +88,16 @@ class RecoveryConfig:
 
     @staticmethod
     def cpu() -> RecoveryConfig:
-        """Scaled to 2 CPU cores: ~10x fewer epochs, so the epoch-based periods shrink with them."""
+        """Scaled to 2 CPU cores, where a run has a few hundred epochs instead of Table S.3's 2000
+        (2000 epochs of 1024 envs take 16 GPU hours, S.5), so the epoch-based periods shrink.
+        The epoch count itself is ``PPOConfig.max_epochs`` (``repho recover --epochs``)."""
         return RecoveryConfig(
-            # 2000 epochs of 1024 envs take 16 GPU hours (S.5); 2 cores run ~64 envs, so a run of
-            # a few hours has about 200 epochs.
-            epochs=200,
-            # 30 of 2000 epochs (1.5 %) would be 3 epochs here, too few for traverse RSI with 64 envs
-            # to visit each frame of a 300-frame clip even once (64 x 3 < 300 starts); 10 epochs give
-            # each frame about two starts per direction.
+            # 30 of 2000 epochs is 1.5 % of the run; 10 epochs of 128 envs still start several
+            # thousand traverse-RSI rollouts per direction, each frame of a 300-frame clip many times.
             traverse_rsi_epochs=10,
             # Alg. 3 runs 200 cross updates in 2000 epochs; every 5 epochs keeps 40 in 200, enough
             # for states to cross between directions several times.
             cross_period=5,
-            # Alg. 3 runs 20 tracking-target updates in 2000 epochs; every 20 epochs keeps 10.
+            # Alg. 3 runs 20 tracking-target updates in 2000 epochs; every 20 epochs keeps 10 in 200.
             track_period=20,
-            # Checkpoints (and their intermediate results) scaled like the tracking update.
-            checkpoint_period=20,
         )

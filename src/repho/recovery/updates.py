@@ -17,6 +17,7 @@ Choices the paper leaves open (also in docs/recovery.md):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -121,7 +122,12 @@ def intra_update(
 
 
 def inter_cross_update(
-    fwd: DirectionBuffers, bwd: DirectionBuffers, cfg: RecoveryConfig, epoch: int, kin_states: np.ndarray
+    fwd: DirectionBuffers,
+    bwd: DirectionBuffers,
+    cfg: RecoveryConfig,
+    epoch: int,
+    kin_states: dict[int, np.ndarray],
+    time_reversed: Callable[[np.ndarray], np.ndarray],
 ) -> dict[int, int]:
     """Alg. 3 lines 41-53 (run when epoch mod cross_period == 0), in place.
 
@@ -135,6 +141,11 @@ def inter_cross_update(
       for the opponent, whose rollouts from t go back over the frames d came through. This is how a
       state that one direction reached seeds the other direction: dual propagation.
     - d's own self buffer (``"as_printed"``), the line exactly as printed, kept for comparison.
+
+    A state written into the opponent's buffer is passed through ``time_reversed`` (velocities
+    negated): the opponent tracks the time-reversed motion, so a state d reached moving towards
+    t + d continues the opponent's motion only with its velocities reversed. ``kin_states`` maps a
+    direction to its K (T, D), stored instead when ``cfg.kinematic_update`` is off.
 
     Returns the number of slots written, keyed by the direction whose buffer was written.
     """
@@ -152,7 +163,12 @@ def inter_cross_update(
         write = l_d > l_opp + cfg.m
         dst = opp if cfg.cross_update_target == "opponent" else src
         tw = frames[write]
-        states = src.cross.state[tw, s_best[write]] if cfg.kinematic_update else kin_states[tw]
+        if not cfg.kinematic_update:
+            states = kin_states[dst.direction][tw]
+        elif dst is opp:
+            states = time_reversed(src.cross.state[tw, s_best[write]])
+        else:
+            states = src.cross.state[tw, s_best[write]]
         dst.self_.state[tw, INTER_SLOT] = states
         dst.self_.cp[tw, INTER_SLOT] = src.cross.cp[tw, s_best[write]]
         dst.self_.length[tw, INTER_SLOT] = l_d[write]
