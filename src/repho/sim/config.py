@@ -1,0 +1,39 @@
+"""Configuration of the simulator backend and of offscreen rendering."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """How the batched simulator steps (the MuJoCo values of Table S.1 live in ``SceneConfig``)."""
+
+    substeps: int = 2
+    """Table S.1 "Number of substeps" = 2: physics steps (of the scene's timestep, Table S.1 "Sim
+    dt" = 1/60 s) per control step, so one control step is Table S.1 "Control dt" = 1/30 s."""
+    num_threads: int = 0
+    """Worker threads of the batch (one per core is fastest); 0 = all CPU cores."""
+    max_abs_qvel: float = 1000.0
+    """An env whose |qvel| entry exceeds this (m/s or rad/s) counts as exploded (``finite`` False).
+    A person's joints stay below ~50 rad/s; the margin keeps hard impacts from being flagged."""
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """Offscreen rendering (``mujoco.Renderer``; needs ``MUJOCO_GL=egl`` or ``osmesa`` headless)."""
+
+    width: int = 480
+    """Width of one panel, pixels."""
+    height: int = 480
+    """Height of one panel, pixels."""
+    distance: float = 3.5
+    """Camera distance from the tracked point, metres."""
+    azimuth: float = 135.0
+    """Camera azimuth, degrees (MuJoCo free camera convention)."""
+    elevation: float = -20.0
+    """Camera elevation, degrees (negative looks down)."""
+    lookat_height: float = 0.9
+    """Height of the point the camera looks at; its x, y follow the reference pelvis."""
+    label_panels: bool = True
+    """Write each panel's label (e.g. "reference", "simulation") into its top-left corner."""
