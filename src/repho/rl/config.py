@@ -95,14 +95,15 @@ class PPOConfig:
         """The same method on 2 CPU cores; every change from :meth:`paper` has its reason beside it."""
         return replace(
             cls.paper(),
-            # 2 cores step ~3,000 humanoid control steps/s: 128 envs x 32 steps is ~1.5 s of physics per epoch.
-            num_envs=128,
-            # keeps the paper's 2 minibatches per mini-epoch (1024 x 32 / 16384 = 128 x 32 / 2048).
-            minibatch_size=2048,
+            # 2 cores step ~3,000 humanoid control steps/s; the recovery runs two policies (forward and
+            # backward), so 64 envs each keep one epoch of both at ~1.5 s of physics.
+            num_envs=64,
+            # keeps the paper's 2 minibatches per mini-epoch (1024 x 32 / 16384 = 64 x 32 / 1024).
+            minibatch_size=1024,
             # the [1024, 1024, 512] MLP costs ~4x the update time of [512, 256] on CPU, and the single
             # sequence a policy overfits needs far less capacity (PhysHOI already halves InterMimic's net).
             actor_hidden=(512, 256),
             critic_hidden=(512, 256),
-            # 8x fewer samples per epoch; checkpoint as often in wall time as the paper does.
+            # 16x fewer samples per epoch, so an epoch is short; checkpoint twice as often.
             checkpoint_every=50,
         )

@@ -1,0 +1,126 @@
+"""``repho train``: one PPO policy on one sequence with baseline RSI starts, in a run folder.
+
+The env comes from a :class:`TrainingProblem` (the real one is built by
+:func:`repho.pipeline.tracking_problem.build_problem`; tests pass a toy one). Checkpoints every
+``rl.checkpoint_every`` epochs and at the end (atomic), one more on Ctrl-C; ``resume`` continues
+from ``checkpoints/last.pt`` bit-exactly on CPU; ``init`` starts from another run's policy (pi_pre).
+At the end the policy is rolled out deterministically from frame 0 and the fraction of frames
+tracked before an S.6 failure goes to ``result.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from repho.errors import input_error
+from repho.pipeline.run_folder import RunFolder, write_result
+from repho.presets import RunConfig, to_json
+from repho.rl.checkpoint import load_checkpoint, save_checkpoint
+from repho.rl.evaluate import track_from
+from repho.rl.ppo import PPOAgent
+from repho.rl.protocols import VecEnv
+from repho.rl.runner import EpochStats, Progress, Runner
+from repho.rl.samplers import UniformStartSampler
+from repho.utils.atomic import write_text_atomic
+
+POLICY = "policy"
+"""Name of the single policy in checkpoints written by ``repho train``."""
+
+
+@dataclass(frozen=True)
+class TrainingProblem:
+    """What training needs from a sequence: envs and the reference states to start them in."""
+
+    make_env: Callable[[int], VecEnv]
+    """``num_envs -> env`` over the sequence (called for training and for the 1-env evaluation)."""
+    reference_states: Callable[[int], np.ndarray]
+    """``direction -> (T, S)`` simulator states of every reference frame (reference state init)."""
+    num_frames: int
+    """T, frames of the reference."""
+
+
+def train(
+    problem: TrainingProblem, folder: RunFolder, cfg: RunConfig, resume: bool = False, init: Path | None = None,
+    on_progress: Callable[[Progress], None] | None = None,
+) -> dict[str, Any]:
+    """Train to ``cfg.rl.max_epochs`` epochs, evaluate from frame 0, write ``result.json`` and return it."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    rl = cfg.rl
+    _seed(rl.seed)
+    env = problem.make_env(rl.num_envs)
+    agent = PPOAgent(env.obs_dim, env.action_dim, rl)
+    states = problem.reference_states(1)
+    sampler = UniformStartSampler(states, 0, problem.num_frames - 2)
+    runner = Runner(env, agent, sampler, rl, direction=1)
+    if resume:
+        payload = load_checkpoint(folder.last_checkpoint)
+        agent.load_state_dict(payload["agents"][POLICY])
+        runner.load_state_dict(payload["runners"][POLICY])
+    else:
+        if init is not None:
+            agent.load_state_dict(_policy_state(init), policy_only=True)
+        runner.start()
+
+    writer = SummaryWriter(str(folder.tensorboard_dir), purge_step=runner.epoch if resume else None)
+
+    def save(path: Path) -> None:
+        save_checkpoint(path, {POLICY: agent.state_dict()}, {POLICY: runner.state_dict()},
+                        {"epoch": runner.epoch, "config": to_json(cfg)})
+
+    def on_epoch(stats: EpochStats, progress: Progress) -> None:
+        for key, value in stats.scalars.items():
+            writer.add_scalar(key, value, stats.epoch)
+        if stats.epoch % rl.checkpoint_every == 0:
+            save(folder.epoch_checkpoint(stats.epoch))
+            save(folder.last_checkpoint)
+        if on_progress is not None:
+            on_progress(progress)
+
+    try:
+        runner.train(rl.max_epochs, on_epoch)
+    except KeyboardInterrupt:
+        save(folder.last_checkpoint)
+        writer.close()
+        raise
+    save(folder.last_checkpoint)
+
+    tracked = track_from(problem.make_env(1), agent, states[0], problem.num_frames, start_frame=0, direction=1)
+    result = {
+        "epochs": runner.epoch,
+        "from_frame_0": dataclasses.asdict(tracked),
+        "fraction_tracked_from_frame_0": tracked.fraction_tracked,
+    }
+    writer.add_scalar("eval/fraction_tracked_from_frame_0", tracked.fraction_tracked, runner.epoch)
+    writer.close()
+    write_result(folder, result)
+    return result
+
+
+def set_max_epochs(folder: RunFolder, cfg: RunConfig, epochs: int) -> RunConfig:
+    """``cfg`` with ``rl.max_epochs = epochs``, stored back into the folder (``--epochs`` on a resume)."""
+    new = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=epochs))
+    write_text_atomic(folder.config_path, to_json(new))
+    return new
+
+
+def _policy_state(path: Path) -> dict[str, Any]:
+    payload = load_checkpoint(path, restore_rng=False)
+    agents = payload["agents"]
+    if POLICY not in agents:
+        raise input_error(path, "agents", f"no {POLICY!r} policy (has {sorted(agents)})")
+    return agents[POLICY]
+
+
+def _seed(seed: int) -> None:
+    torch.manual_seed(seed)
+    np.random.seed(seed)
+    random.seed(seed)

@@ -1,0 +1,117 @@
+"""Named run presets composing every stage's config: ``paper`` (the tables exactly) and ``cpu``
+(the same method scaled to 2 cores; each stage's ``cpu()`` gives the reason for every change).
+
+``resolve(name, overrides)`` gives a :class:`RunConfig`; ``overrides`` are dotted keys such as
+``{"rl.num_envs": 64, "task.termination.max_episode_length": 200}`` (CLI ``--set KEY=VALUE``, the
+value read as JSON when it parses, else as a string). A run folder stores :func:`to_json`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from repho.errors import RephoError
+from repho.recovery.config import RecoveryConfig
+from repho.rl.config import PPOConfig
+from repho.task.config import TaskConfig
+from repho.utils.config_json import coerce, from_dict, to_dict
+
+PRESETS = ("paper", "cpu")
+"""Preset names."""
+
+SCHEMA = "repho.run_config/1"
+"""Schema string of :func:`to_json` output."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Every stage's configuration for one run."""
+
+    preset: str
+    """Preset the config was resolved from (overrides come on top)."""
+    task: TaskConfig
+    """Tracking env: rewards (Table S.2), terminations (S.6), observations, actions."""
+    rl: PPOConfig
+    """PPO and the runner (Table S.3)."""
+    recovery: RecoveryConfig
+    """Adaptive sampling, buffers, dual propagation (S.3, Alg. 2/3)."""
+
+    def __post_init__(self) -> None:
+        if self.rl.max_episode_length != self.task.termination.max_episode_length:
+            raise RephoError(
+                "config: rl.max_episode_length and task.termination.max_episode_length differ "
+                f"({self.rl.max_episode_length} vs {self.task.termination.max_episode_length}); set both"
+            )
+
+
+STAGES: dict[str, type] = {"task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig}
+"""RunConfig field -> stage config class; each class provides ``paper()`` and ``cpu()``."""
+
+
+def preset(name: str) -> RunConfig:
+    """The named preset without overrides."""
+    if name not in PRESETS:
+        raise RephoError(f"config: preset: unknown {name!r}; choose one of {list(PRESETS)}")
+    return RunConfig(preset=name, **{field: getattr(cls, name)() for field, cls in STAGES.items()})
+
+
+def resolve(name: str, overrides: Mapping[str, Any] | None = None) -> RunConfig:
+    """The preset ``name`` with dotted-key ``overrides`` applied (each type-checked)."""
+    data = to_dict(preset(name))
+    for key, value in (overrides or {}).items():
+        _set_dotted(data, key, value)
+    return from_dict(RunConfig, data, "config")
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["rl.num_envs=64", "task.action.mode=relative"]`` -> dict; values parsed as JSON when possible."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise RephoError(f"config: --set: {item!r} is not KEY=VALUE")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
+    return out
+
+
+def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    node = data
+    parts = key.split(".")
+    for i, part in enumerate(parts):
+        if not isinstance(node, dict) or part not in node:
+            known = sorted(node) if isinstance(node, dict) else []
+            raise RephoError(f"config: {'.'.join(parts[:i + 1])}: no such key; known here: {known}")
+        if i == len(parts) - 1:
+            node[part] = value
+        else:
+            node = node[part]
+
+
+def to_json(cfg: RunConfig) -> str:
+    """The config as indented JSON with a schema string."""
+    return json.dumps({"schema": SCHEMA, **to_dict(cfg)}, indent=2) + "\n"
+
+
+def from_json(text: str, source: str = "config") -> RunConfig:
+    """Parse :func:`to_json` output (strict: unknown or missing keys are errors)."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise RephoError(f"{source}: not JSON ({exc})") from exc
+    if not isinstance(data, dict) or data.pop("schema", None) != SCHEMA:
+        raise RephoError(f"{source}: schema: expected {SCHEMA!r}")
+    return from_dict(RunConfig, data, source)
+
+
+def replace_stage(cfg: RunConfig, **stages: Any) -> RunConfig:
+    """A copy with whole stage configs swapped (validated again)."""
+    for field, value in stages.items():
+        coerce(to_dict(value), STAGES[field], f"config.{field}")
+    return dataclasses.replace(cfg, **stages)
