@@ -17,6 +17,7 @@ from typing import Any
 from repho.errors import RephoError
 from repho.recovery.config import RecoveryConfig
 from repho.rl.config import PPOConfig
+from repho.sim.config import SimConfig
 from repho.task.config import TaskConfig
 from repho.utils.config_json import coerce, from_dict, to_dict
 
@@ -33,6 +34,8 @@ class RunConfig:
 
     preset: str
     """Preset the config was resolved from (overrides come on top)."""
+    sim: SimConfig
+    """Batched simulator stepping (substeps, threads, explosion guard)."""
     task: TaskConfig
     """Tracking env: rewards (Table S.2), terminations (S.6), observations, actions."""
     rl: PPOConfig
@@ -48,15 +51,22 @@ class RunConfig:
             )
 
 
-STAGES: dict[str, type] = {"task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig}
-"""RunConfig field -> stage config class; each class provides ``paper()`` and ``cpu()``."""
+STAGES: dict[str, type] = {"sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig}
+"""RunConfig field -> stage config class. A class with ``paper()`` / ``cpu()`` gives each preset
+from them; a class without them (SimConfig) is the same in every preset: its defaults."""
 
 
 def preset(name: str) -> RunConfig:
     """The named preset without overrides."""
     if name not in PRESETS:
         raise RephoError(f"config: preset: unknown {name!r}; choose one of {list(PRESETS)}")
-    return RunConfig(preset=name, **{field: getattr(cls, name)() for field, cls in STAGES.items()})
+    return RunConfig(preset=name, **{field: _stage_preset(cls, name) for field, cls in STAGES.items()})
+
+
+def _stage_preset(cls: type, name: str) -> Any:
+    if hasattr(cls, "paper") and hasattr(cls, "cpu"):
+        return getattr(cls, name)()
+    return cls()
 
 
 def resolve(name: str, overrides: Mapping[str, Any] | None = None) -> RunConfig:
