@@ -1,0 +1,149 @@
+"""Configuration of the simulated scene: humanoid, object, ground and the Table S.1 physics values.
+
+Every Table S.1 row lands in one field here; :mod:`repho.assets.scene` says, row by row, how the
+value is written into MuJoCo. Defaults are the paper's values (``paper`` preset) except where a
+field says otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class PDGains:
+    """Proportional and derivative gain of the ``<position>`` actuators of one joint group."""
+
+    kp: float
+    """Stiffness, N m / rad (MuJoCo ``<position kp>``)."""
+    kv: float
+    """Damping, N m s / rad (MuJoCo ``<position kv>``; integrated implicitly by ``implicitfast``)."""
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """PD gains per joint group, the IsaacGym-lineage values (InterMimic/PHC humanoid files)."""
+
+    legs: PDGains = PDGains(800.0, 80.0)
+    """Hips, knees, ankles."""
+    toes: PDGains = PDGains(500.0, 50.0)
+    """Toes (the source humanoids give them 500/50)."""
+    spine: PDGains = PDGains(1000.0, 100.0)
+    """Torso (spine1), spine (spine2), chest (spine3)."""
+    neck: PDGains = PDGains(500.0, 50.0)
+    """Neck and head."""
+    arms: PDGains = PDGains(500.0, 50.0)
+    """Collars (thorax), shoulders, elbows."""
+    wrists: PDGains = PDGains(300.0, 30.0)
+    """Wrists."""
+    fingers: PDGains = PDGains(100.0, 10.0)
+    """All 30 finger joints."""
+
+
+@dataclass(frozen=True)
+class SegmentDensities:
+    """Density of the humanoid's collision geoms per segment group, kg/m^3.
+
+    The geoms are simple capsules, boxes and spheres that leave out soft tissue, so their volume is
+    smaller than a real body's; densities above water compensate, as in the source humanoids
+    (InterMimic's omomo humanoid uses 1000-4630). These values give the default skeleton 70.3 kg
+    distributed like de Leva's (1996) male segment fractions (theirs in brackets): trunk with
+    pelvis and collars 42.7 % (43.5), thigh 14.0 % (14.2), shank 5.0 % (4.3), foot 1.4 % (1.4),
+    head with neck 7.4 % (6.9), upper arm 3.0 % (2.7), forearm 1.5 % (1.6), hand 0.6 % (0.6).
+    """
+
+    pelvis: float = 2750.0
+    """Pelvis sphere."""
+    trunk: float = 1650.0
+    """Torso, spine, chest capsules."""
+    thighs: float = 2600.0
+    """Upper legs."""
+    shanks: float = 1000.0
+    """Lower legs."""
+    feet: float = 1300.0
+    """Foot and toe boxes."""
+    head: float = 1000.0
+    """Neck capsule and head sphere."""
+    arms: float = 1000.0
+    """Collars, upper arms, forearms."""
+    hands: float = 1000.0
+    """Palm boxes and finger capsules."""
+
+
+@dataclass(frozen=True)
+class CoacdConfig:
+    """Parameters of the CoACD convex decomposition of object meshes (``coacd.run_coacd``)."""
+
+    max_convex_hulls: int = 64
+    """Table S.1 "Object max convex hulls" = 64 (CoACD ``max_convex_hull``)."""
+    threshold: float = 0.05
+    """Concavity threshold in [0.01, 1]; lower = more, finer hulls (CoACD default 0.05)."""
+    preprocess_resolution: int = 30
+    """Voxel resolution of CoACD's manifold pre-processing (CoACD default 50; 30 is faster)."""
+    resolution: int = 1000
+    """Surface samples per hull for the concavity measure (CoACD default 2000; halved for speed)."""
+    mcts_iterations: int = 60
+    """Monte-Carlo tree search iterations per cut (CoACD default 150; reduced for speed)."""
+    seed: int = 0
+    """Random seed, so a mesh always gives the same hulls."""
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """How a HOISequence becomes a MuJoCo scene (humanoid + object + ground), Table S.1 included."""
+
+    timestep: float = 1.0 / 60.0
+    """Table S.1 "Sim dt" = 1/60 s (MuJoCo ``<option timestep>``). The control step (1/30 s) is
+    ``SimConfig`` substeps x timestep in :mod:`repho.sim`."""
+    integrator: str = "implicitfast"
+    """MuJoCo integrator. ``implicitfast`` integrates actuator damping (kv) implicitly; with
+    ``Euler`` the light finger and wrist bodies blow up within a few steps at dt = 1/60."""
+    solver_iterations: int = 4
+    """Table S.1 "Number of pos iterations" = 4 (MuJoCo ``<option iterations>`` of the Newton
+    solver, which usually converges in 2-4 iterations)."""
+    rest_offset: float = 0.0
+    """Table S.1 "Rest offset" = 0 m: rest distance of human and ground geoms (MuJoCo ``margin``).
+    Table S.1's "Contact offset" (0.02 m, PhysX's early-detection distance) has no MuJoCo
+    counterpart: see :mod:`repho.assets.scene`."""
+    object_rest_offset: float = 0.015
+    """Table S.1 "Object contact rest offset" = 0.015 m: contacts with the object settle at this
+    separation (MuJoCo ``margin`` of the object geoms)."""
+    friction: float = 0.9
+    """Table S.1 "Object & ground friction" = 0.9 (sliding friction of every geom)."""
+    ground_restitution: float = 0.7
+    """Table S.1 "Ground restitution" = 0.7 (mapped to the ground's solref damping ratio)."""
+    object_restitution: float = 0.1
+    """Table S.1 "Object contact restitution" = 0.1 (mapped to the object's solref damping ratio)."""
+    object_contact_stiffness: float = 30000.0
+    """Table S.1 "Object contact stiffness" = 30000 N/m (mapped to the object's solref time
+    constant with the object's mass)."""
+    object_density: float = 500.0
+    """Table S.1 "Object density" = 500 kg/m^3."""
+    coacd: CoacdConfig = field(default_factory=CoacdConfig)
+    """Convex decomposition of non-convex object meshes (Table S.1 max hulls = 64)."""
+    hull_cache_dir: str | None = None
+    """Folder of cached hull meshes; None = ``$REPHO_CACHE/hulls`` if REPHO_CACHE is set, else
+    ``~/.cache/repho/hulls``."""
+    gains: JointGains = field(default_factory=JointGains)
+    """PD gains of the 153 ``<position>`` actuators per joint group."""
+    armature: float = 0.02
+    """Rotor inertia added to every hinge, kg m^2 (the source humanoids' value); it keeps the
+    light finger joints stable."""
+    body_range_deg: float = 180.0
+    """Hinge limit of body joints, +-degrees (the source humanoids use +-180 = practically free:
+    the tracked reference decides the pose, not the model). Also the actuators' ctrlrange."""
+    finger_range_deg: float = 90.0
+    """Hinge limit of finger joints, +-degrees: wide enough for every finger pose in the data
+    (the source humanoid's tighter, hand-specific limits would clip references)."""
+    densities: SegmentDensities = field(default_factory=SegmentDensities)
+    """Humanoid geom densities per segment group (masses are density x geom volume)."""
+    self_collision: bool = True
+    """Human bodies collide with each other, except parent-child pairs (MuJoCo's default filter,
+    the same rule as PhysX articulations in the IsaacGym lineage) and pairs whose geoms already
+    overlap in the rest pose (they could never separate)."""
+    body_frame_sensors: bool = True
+    """Add framepos / framequat / framelinvel / frameangvel sensors for the 52 bodies and the
+    object, so ``mujoco.rollout`` (which returns only state and sensordata) yields them."""
+    max_contact_sensor: bool = True
+    """Add a ``contact`` sensor (reduce = maxforce) over the humanoid subtree: the largest contact
+    force on any human body."""
