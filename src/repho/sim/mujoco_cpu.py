@@ -1,0 +1,221 @@
+"""The CPU backend: native MuJoCo, E envs stepped on a persistent thread pool (``mujoco.batch``).
+
+``mujoco.batch.Batch`` (MuJoCo >= 4) keeps one ``MjData`` per env and steps the envs on
+``num_threads`` C threads; it is the batched counterpart of ``mujoco.rollout`` with two things
+rollout lacks and this backend needs (measured, see ``repho bench``):
+
+- its state rows include the solver warmstart, so ``set_state(get_state())`` followed by steps
+  reproduces an uninterrupted run bit-exactly (``mujoco.rollout`` restarts each call from a cold
+  warmstart: ~1e-6 drift per restart);
+- ``step(stage=mjSTAGE_VEL)`` recomputes positions, velocities and their sensors at the new state
+  at no extra cost (the next step reuses them), while rollout's sensordata lags one substep behind
+  its returned state.
+
+Contact sensors (hand forces, max contact force) are acceleration-stage quantities: they are the
+forces of the last physics substep, i.e. the forces that produced the new state.
+
+Envs that turn non-finite (NaN/Inf) or explode (|qvel| > ``SimConfig.max_abs_qvel``) are flagged in
+``SimFrame.finite`` and are no longer stepped, so they neither crash nor slow the batch; MuJoCo's
+automatic reset on bad accelerations is disabled so that divergence shows instead of silently
+restarting the env from the model's default pose.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+import torch
+from mujoco import batch as mj_batch
+
+from repho.errors import RephoError
+from repho.sim.backend import SimFrame
+from repho.sim.config import SimConfig
+from repho.sim.sensors import SensorLayout
+from repho.sim.state import STATE_SPEC, StateLayout
+
+if TYPE_CHECKING:
+    from repho.assets.scene import Scene
+
+ROW_SPEC = int(mujoco.mjtState.mjSTATE_INTEGRATION)
+"""The ``mjtState`` bits of a ``mujoco.batch`` state row."""
+
+NUM_ACTUATORS = 153
+"""51 joints x 3 hinges, SMPL-H joint 1..51 x (x, y, z) (docs/architecture.md, Actuators)."""
+
+
+def state_row_index(model: mujoco.MjModel) -> np.ndarray:
+    """Indices, in a batch state row (:data:`ROW_SPEC`), of the entries of a :data:`STATE_SPEC` vector."""
+    idx: list[np.ndarray] = []
+    row_offset = 0
+    for b in range(int(mujoco.mjtState.mjNSTATE)):
+        flag = 1 << b
+        size = mujoco.mj_stateSize(model, flag)
+        if STATE_SPEC & flag:
+            if not ROW_SPEC & flag:
+                raise ValueError(f"state component {flag} is not part of a batch row")
+            idx.append(np.arange(row_offset, row_offset + size))
+        if ROW_SPEC & flag:
+            row_offset += size
+    return np.concatenate(idx)
+
+
+def check_actuators(scene: Scene) -> None:
+    """The scene must have 153 actuators, actuator i driving hinge ``hinge_qpos.flat[i]``."""
+    model = scene.model
+    if model.nu != NUM_ACTUATORS:
+        raise RephoError(f"scene: actuators: {model.nu} found, expected {NUM_ACTUATORS} (51 joints x 3 hinges)")
+    joints = model.actuator_trnid[:, 0]
+    driven = model.jnt_qposadr[joints]
+    want = np.asarray(scene.hinge_qpos).reshape(-1)
+    bad = np.flatnonzero(driven != want)
+    if bad.size:
+        i = int(bad[0])
+        raise RephoError(f"scene: actuator {i}: drives qpos {int(driven[i])}, expected hinge qpos {int(want[i])}")
+
+
+class MujocoCPUBackend:
+    """:class:`repho.sim.backend.SimBackend` on native MuJoCo (CPU threads)."""
+
+    def __init__(self, scene: Scene, num_envs: int, cfg: SimConfig) -> None:
+        if num_envs < 1:
+            raise RephoError(f"num_envs: must be >= 1, got {num_envs}")
+        check_actuators(scene)
+        self.scene = scene
+        self.num_envs = int(num_envs)
+        self.cfg = cfg
+        self.model = copy.deepcopy(scene.model)
+        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        self.layout = StateLayout.from_scene(scene)
+        self.state_dim = self.layout.state_dim
+        self.sensors = SensorLayout.from_model(self.model)
+        self.device = torch.device("cpu")
+        threads = cfg.num_threads if cfg.num_threads > 0 else (os.cpu_count() or 1)
+        self._batch = mj_batch.Batch(self.model, self.num_envs, nthread=threads, persistent=True)
+        if self._batch.nstate != mujoco.mj_stateSize(self.model, ROW_SPEC):
+            raise RuntimeError("mujoco.batch state rows are not mjSTATE_INTEGRATION rows")
+        self._row_idx = state_row_index(self.model)
+        self._rows = self._batch.state
+        self._ctrl = self._batch.bind("ctrl")
+        self._sensordata = self._batch.bind("sensordata")
+        self._qpos_cols = self._row_idx[self.layout.qpos]
+        self._qvel_cols = self._row_idx[self.layout.qvel]
+        self._finite = np.ones(self.num_envs, dtype=bool)
+        self._frame: SimFrame | None = None
+        self._batch.reset()
+
+    # --- state -------------------------------------------------------------------------------
+
+    def get_state(self, env_ids: np.ndarray | None = None) -> np.ndarray:
+        """(n, state_dim) float64 copy of the states of ``env_ids`` (all envs when None)."""
+        rows = self._rows if env_ids is None else self._rows[np.asarray(env_ids, dtype=np.int64)]
+        return rows[:, self._row_idx].copy()
+
+    def set_state(self, env_ids: np.ndarray, states: np.ndarray) -> None:
+        """Put ``states`` (n, state_dim) into envs ``env_ids`` (n,) and recompute their frame.
+
+        The controls of those envs are set to their current hinge angles, so the contact forces
+        reported before the next step are those of holding the pose.
+        """
+        ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        states = np.asarray(states, dtype=np.float64)
+        if states.shape != (ids.size, self.state_dim):
+            raise ValueError(f"states: shape {states.shape}, expected ({ids.size}, {self.state_dim})")
+        if ids.size == 0:
+            return
+        self._rows[np.ix_(ids, self._row_idx)] = states
+        self._ctrl[ids] = self._rows[np.ix_(ids, self._qpos_cols[self.layout.hinge_qpos.reshape(-1)])]
+        self._finite[ids] = self._healthy(ids)
+        live = ids[self._finite[ids]]
+        if live.size:
+            self._run(lambda sel: self._batch.forward(sel, stage=int(mujoco.mjtStage.mjSTAGE_ACC)), live)
+        self._frame = None
+
+    # --- stepping ----------------------------------------------------------------------------
+
+    def step(self, targets: torch.Tensor | np.ndarray) -> None:
+        """One control step: ``SimConfig.substeps`` physics steps with PD targets (E, 153)."""
+        if isinstance(targets, torch.Tensor):
+            targets = targets.detach().to("cpu", torch.float64).numpy()
+        targets = np.asarray(targets, dtype=np.float64)
+        if targets.shape != (self.num_envs, NUM_ACTUATORS):
+            raise ValueError(f"targets: shape {targets.shape}, expected ({self.num_envs}, {NUM_ACTUATORS})")
+        self._ctrl[:] = targets
+        live = np.flatnonzero(self._finite)
+        if live.size:
+            stage = int(mujoco.mjtStage.mjSTAGE_VEL)
+            sel = None if live.size == self.num_envs else live
+            self._run(lambda s: self._batch.step(s, nstep=self.cfg.substeps, stage=stage), sel)
+            self._finite[live] &= self._healthy(live)
+        self._frame = None
+
+    def _run(self, call, ids: np.ndarray | None) -> None:
+        """Run a batch call; envs where MuJoCo raised an error are flagged non-finite."""
+        try:
+            call(ids)
+        except mj_batch.SimulationError as exc:
+            self._finite[np.asarray(exc.ids, dtype=np.int64)] = False
+
+    def _healthy(self, ids: np.ndarray) -> np.ndarray:
+        """(n,) bool: qpos and qvel finite and every |qvel| below the explosion threshold."""
+        qpos = self._rows[np.ix_(ids, self._qpos_cols)]
+        qvel = self._rows[np.ix_(ids, self._qvel_cols)]
+        finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
+        with np.errstate(invalid="ignore"):
+            return finite & (np.abs(qvel) <= self.cfg.max_abs_qvel).all(axis=1)
+
+    # --- observation -------------------------------------------------------------------------
+
+    def frame(self) -> SimFrame:
+        """The :class:`SimFrame` of the current states (cached until the next step / set_state)."""
+        if self._frame is None:
+            self._frame = self._build_frame()
+        return self._frame
+
+    def _build_frame(self) -> SimFrame:
+        sd = self._sensordata
+        s = self.sensors
+        lay = self.layout
+        qpos = self._rows[:, self._qpos_cols]
+        qvel = self._rows[:, self._qvel_cols]
+        o, od = lay.object_qpos, lay.object_dof
+        obj_quat = qpos[:, o + 3 : o + 7]
+        with np.errstate(invalid="ignore", over="ignore"):
+            obj_quat = obj_quat / np.linalg.norm(obj_quat, axis=1, keepdims=True)
+            obj_angvel = _rotate(obj_quat, qvel[:, od + 3 : od + 6])
+            hand = np.linalg.norm(sd[:, s.hand_force], axis=-1)
+            max_contact = np.linalg.norm(sd[:, s.max_contact], axis=-1)
+
+        def t(x: np.ndarray) -> torch.Tensor:
+            return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
+
+        return SimFrame(
+            body_pos=t(sd[:, s.body_pos]),
+            body_quat=t(sd[:, s.body_quat]),
+            body_linvel=t(sd[:, s.body_linvel]),
+            body_angvel=t(sd[:, s.body_angvel]),
+            object_pos=t(qpos[:, o : o + 3]),
+            object_quat=t(obj_quat),
+            object_linvel=t(qvel[:, od : od + 3]),
+            object_angvel=t(obj_angvel),
+            hinge_pos=t(qpos[:, lay.hinge_qpos]),
+            hinge_vel=t(qvel[:, lay.hinge_dof]),
+            hand_force=t(hand),
+            max_contact_force=t(max_contact),
+            finite=torch.from_numpy(self._finite.copy()),
+        )
+
+    def close(self) -> None:
+        """Stop the worker threads (the backend is unusable afterwards)."""
+        self._batch = None
+        self._rows = self._ctrl = self._sensordata = None
+
+
+def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(n, 4) unit wxyz quaternions rotate (n, 3) vectors: ``v + 2 w (u x v) + 2 u x (u x v)``."""
+    w, u = q[:, :1], q[:, 1:]
+    uv = np.cross(u, v)
+    return v + 2.0 * w * uv + 2.0 * np.cross(u, uv)

@@ -1,0 +1,129 @@
+"""MujocoCPUBackend: shapes, set/get exactness, bit-exact restarts, NaN isolation, current frames."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import torch
+
+from repho.sim.backend import SimBackend, SimFrame
+from repho.sim.config import SimConfig
+from repho.sim.mujoco_cpu import MujocoCPUBackend
+from repho.sim.state import STATE_SPEC, StateLayout, reference_states
+from sim_fixtures import example_scene, example_sequence
+
+FRAMES = np.array([0, 40, 80, 120])
+
+
+def _setup(num_envs: int = 4):
+    scene, seq = example_scene(), example_sequence()
+    ref = reference_states(seq, StateLayout.from_scene(scene))
+    backend = MujocoCPUBackend(scene, num_envs, SimConfig(num_threads=2))
+    frames = FRAMES[np.arange(num_envs) % len(FRAMES)]
+    backend.set_state(np.arange(num_envs), ref.states[frames])
+    return backend, ref, frames
+
+
+def _targets(ref, frames, k):
+    return torch.from_numpy(ref.hinges[np.minimum(frames + k, len(ref.hinges) - 1)].reshape(len(frames), -1))
+
+
+def test_protocol_and_frame_shapes():
+    backend, ref, frames = _setup()
+    assert isinstance(backend, SimBackend)
+    backend.step(_targets(ref, frames, 1))
+    f = backend.frame()
+    assert isinstance(f, SimFrame)
+    e = backend.num_envs
+    shapes = {
+        "body_pos": (e, 52, 3), "body_quat": (e, 52, 4), "body_linvel": (e, 52, 3), "body_angvel": (e, 52, 3),
+        "object_pos": (e, 3), "object_quat": (e, 4), "object_linvel": (e, 3), "object_angvel": (e, 3),
+        "hinge_pos": (e, 51, 3), "hinge_vel": (e, 51, 3), "hand_force": (e, 2), "max_contact_force": (e,),
+        "finite": (e,),
+    }
+    for name, shape in shapes.items():
+        value = getattr(f, name)
+        assert tuple(value.shape) == shape, name
+        assert value.dtype == (torch.bool if name == "finite" else torch.float32), name
+    assert bool(f.finite.all())
+    assert backend.get_state().shape == (e, backend.state_dim)
+
+
+def test_set_get_state_is_exact_and_frame_follows():
+    backend, ref, frames = _setup()
+    np.testing.assert_array_equal(backend.get_state(), ref.states[frames])
+    f = backend.frame()
+    fk = example_sequence().joint_positions()[frames]
+    np.testing.assert_allclose(f.body_pos.numpy(), fk, atol=1e-6)
+    np.testing.assert_allclose(f.hinge_pos.numpy(), ref.hinges[frames], atol=1e-6)
+    np.testing.assert_allclose(f.object_pos.numpy(), example_sequence().object_pos[frames], atol=1e-6)
+
+
+def test_restart_from_saved_state_is_bit_exact():
+    backend, ref, frames = _setup()
+    for k in range(3):
+        backend.step(_targets(ref, frames, k))
+    saved = backend.get_state()
+    for k in range(3, 6):
+        backend.step(_targets(ref, frames, k))
+    uninterrupted = backend.get_state()
+    # a second backend, envs in another order, restarted from the saved states
+    other = MujocoCPUBackend(example_scene(), backend.num_envs, SimConfig(num_threads=1))
+    perm = np.array([2, 0, 3, 1])
+    other.set_state(np.arange(4), saved[perm])
+    for k in range(3, 6):
+        other.step(_targets(ref, frames[perm], k))
+    np.testing.assert_array_equal(other.get_state(), uninterrupted[perm])
+    # the same backend, rewound in place
+    backend.set_state(np.arange(4), saved)
+    for k in range(3, 6):
+        backend.step(_targets(ref, frames, k))
+    np.testing.assert_array_equal(backend.get_state(), uninterrupted)
+
+
+def test_matches_plain_mj_step_and_frame_is_not_lagged():
+    backend, ref, frames = _setup(2)
+    backend.step(_targets(ref, frames, 1))
+    start = backend.get_state()
+    targets = _targets(ref, frames, 2)
+    backend.step(targets)
+    f = backend.frame()
+    model = backend.model
+    for e in range(2):
+        data = mujoco.MjData(model)
+        mujoco.mj_setState(model, data, start[e], STATE_SPEC)
+        data.ctrl[:] = targets[e].numpy()
+        mujoco.mj_step(model, data)
+        mujoco.mj_step(model, data)
+        state = np.empty(backend.state_dim)
+        mujoco.mj_getState(model, data, state, STATE_SPEC)
+        np.testing.assert_array_equal(backend.get_state([e])[0], state)
+        mujoco.mj_kinematics(model, data)  # kinematics of the state after the step
+        np.testing.assert_allclose(f.body_pos[e].numpy(), data.xpos[backend.scene.joint_body], atol=1e-6)
+
+
+def test_nan_env_is_flagged_and_others_unaffected():
+    backend, ref, frames = _setup()
+    clean, _, _ = _setup()
+    bad = backend.get_state([1])
+    bad[0, backend.layout.qvel.start + 10] = np.nan
+    backend.set_state(np.array([1]), bad)
+    assert backend.frame().finite.tolist() == [True, False, True, True]
+    for k in range(3):
+        backend.step(_targets(ref, frames, k))
+        clean.step(_targets(ref, frames, k))
+    f = backend.frame()
+    assert f.finite.tolist() == [True, False, True, True]
+    keep = np.array([0, 2, 3])
+    np.testing.assert_array_equal(backend.get_state(keep), clean.get_state(keep))
+    # a reset brings the env back
+    backend.set_state(np.array([1]), ref.states[[0]])
+    assert bool(backend.frame().finite[1])
+
+
+def test_exploding_velocity_is_flagged():
+    backend, _, _ = _setup()
+    state = backend.get_state([2])
+    state[0, backend.layout.qvel.start + backend.layout.hinge_dof[5, 0]] = 10 * backend.cfg.max_abs_qvel
+    backend.set_state(np.array([2]), state)
+    assert backend.frame().finite.tolist() == [True, True, False, True]
