@@ -1,0 +1,177 @@
+"""The recovered motion: forward-policy inference with failure detection against the input (S.6).
+
+The forward policy is rolled out deterministically from frame 0 (from the best stored state there)
+on an env whose tracking target is B_track^F and whose early termination is off; the S.6 rules
+are then checked against the **kinematic input** (never a ground truth, S.6 last sentence) with
+:func:`repho.task.terminations.first_failure`. When a rule fires, the frames before it form a
+successful segment; the rollout continues from the best buffer state after the failure (the
+first later frame whose best forward slot holds L >= L_valid,1; its slot with the largest L), and
+the frames in between keep the kinematic input (fallback, S.6 "Why different values..."). So the
+result covers the whole sequence as simulated segments plus kinematic fallback.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from repho.data.sequence import HOISequence
+from repho.recovery.buffers import FORWARD, DirectionBuffers
+from repho.recovery.inference import InferenceRollout, infer
+from repho.recovery.protocols import RecoveryEnv
+from repho.rl.ppo import PPOAgent
+from repho.task.config import TerminationConfig
+from repho.task.terminations import earliest_failure, first_failure
+
+END = "end_of_sequence"
+"""``ended_by`` of a segment that reached the last frame."""
+PHYSICS = "physics"
+"""``ended_by`` when the simulation went non-finite."""
+FALLBACK = "kinematic_fallback"
+"""``ended_by`` of a fallback range (it ends where simulation restarts)."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A frame range of the result, like a row of Table S.5."""
+
+    start: int
+    """First frame."""
+    end: int
+    """Last frame (inclusive)."""
+    simulated: bool
+    """True: produced by the simulation; False: the kinematic input (fallback)."""
+    ended_by: str
+    """What ended it: an S.6 rule (``object``, ``contact``, ``root_height``, ``joints``, several
+    joined by ``+``), :data:`PHYSICS`, :data:`END`, or :data:`FALLBACK`."""
+
+
+@dataclass(frozen=True, eq=False)
+class KinematicCheck:
+    """The kinematic input as the S.6 rules see it (the reference of the failure detection)."""
+
+    joints: np.ndarray
+    """(T, 52, 3) input joint positions."""
+    object_points: np.ndarray
+    """(T, P, 3) the env's object points placed by the input object pose."""
+    contact: np.ndarray
+    """(T, 2) bool input hand contact labels."""
+
+
+@dataclass(frozen=True, eq=False)
+class RecoveryResult:
+    """The whole sequence: simulated segments and kinematic fallback."""
+
+    states: np.ndarray
+    """(T, D) simulator state per frame (K[t] on fallback frames)."""
+    simulated: np.ndarray
+    """(T,) bool frames produced by the simulation."""
+    hand_contact: np.ndarray
+    """(T, 2) bool simulated hand contact (False on fallback frames)."""
+    segments: tuple[Segment, ...]
+    """Consecutive ranges covering frames 0..T-1."""
+
+    @property
+    def fraction_simulated(self) -> float:
+        """Share of frames produced by the simulation (the SR-F of S.6 on this run)."""
+        return float(self.simulated.mean())
+
+    def to_json(self) -> dict:
+        """segments.json content."""
+        return {
+            "frames": int(len(self.simulated)),
+            "simulated_frames": int(self.simulated.sum()),
+            "fraction_simulated": self.fraction_simulated,
+            "failure_reference": "kinematic input",
+            "segments": [
+                {"start": s.start, "end": s.end, "simulated": s.simulated, "ended_by": s.ended_by} for s in self.segments
+            ],
+        }
+
+
+def failure_position(run: InferenceRollout, kin: KinematicCheck, cfg: TerminationConfig) -> tuple[int | None, str]:
+    """First rollout position failing S.6 against the input, and the rule(s); (None, "") if none."""
+    f = run.rollout.frames
+    fails = first_failure(run.joints, kin.joints[f], run.object_points, kin.object_points[f], run.hand_contact,
+                          kin.contact[f], run.joints[:, 0, 2], cfg)
+    k = earliest_failure(fails)
+    if run.nonfinite and (k is None or k >= len(f) - 1):
+        return len(f) - 1, PHYSICS
+    if k is None:
+        return None, ""
+    return k, "+".join(rule for rule, at in fails.items() if at == k)
+
+
+def restart_point(bufs: DirectionBuffers, after: int, min_length: int) -> tuple[int, int] | None:
+    """(frame, slot) of the first frame > ``after`` whose best slot has L >= ``min_length``."""
+    best_l = bufs.self_.length.max(axis=1)
+    later = np.flatnonzero((np.arange(len(best_l)) > after) & (best_l >= min_length))
+    if len(later) == 0:
+        return None
+    t = int(later[0])
+    return t, int(np.argmax(bufs.self_.length[t]))
+
+
+def recover_result(
+    env: RecoveryEnv, agent: PPOAgent, bufs: DirectionBuffers, kin_states: np.ndarray, kin: KinematicCheck,
+    cfg: TerminationConfig, min_restart_length: int,
+) -> RecoveryResult:
+    """Forward inference over the whole sequence with failure detection and restarts (module doc).
+
+    ``env``: forward, tracking B_track^F, S.6 early termination off, no time limit below T.
+    ``bufs``: the forward buffers; ``kin_states (T, D)``: K as forward states.
+    """
+    t_all = len(kin_states)
+    states = np.array(kin_states, dtype=np.float64, copy=True)
+    simulated = np.zeros(t_all, dtype=bool)
+    contact = np.zeros((t_all, 2), dtype=bool)
+    segments: list[Segment] = []
+    frame, slot = 0, int(np.argmax(bufs.self_.length[0]))
+    start_state = bufs.self_.state[0, slot]
+    while True:
+        run = infer(env, agent, frame, start_state, FORWARD, t_all)
+        pos, rule = failure_position(run, kin, cfg)
+        f = run.rollout.frames
+        good = len(f) if pos is None else pos
+        if good > 0:
+            states[f[:good]] = run.rollout.states[:good]
+            simulated[f[:good]] = True
+            contact[f[:good]] = run.hand_contact[:good]
+            ended = END if pos is None and f[good - 1] == t_all - 1 else (rule or "time_limit")
+            segments.append(Segment(int(f[0]), int(f[good - 1]), True, ended))
+        if pos is None and f[-1] == t_all - 1:
+            break
+        if pos is None:  # stopped early without a failure: go on from where it stopped
+            frame, start_state = int(f[-1]), run.rollout.states[-1]
+            continue
+        failed_at = int(f[pos])
+        nxt = restart_point(bufs, failed_at, min_restart_length)
+        if nxt is None:
+            segments.append(Segment(failed_at, t_all - 1, False, FALLBACK))
+            break
+        segments.append(Segment(failed_at, nxt[0] - 1, False, FALLBACK))
+        frame, start_state = nxt[0], bufs.self_.state[nxt[0], nxt[1]]
+    return RecoveryResult(states, simulated, contact, tuple(_merge(segments)))
+
+
+def _merge(segments: list[Segment]) -> list[Segment]:
+    """Fallback ranges that touch are joined."""
+    out: list[Segment] = []
+    for s in segments:
+        if out and not s.simulated and not out[-1].simulated and out[-1].end + 1 >= s.start:
+            out[-1] = Segment(out[-1].start, max(out[-1].end, s.end), False, FALLBACK)
+        else:
+            out.append(s)
+    return out
+
+
+def merge_fallback(simulated_seq: HOISequence, kinematic: HOISequence, simulated: np.ndarray) -> HOISequence:
+    """The output sequence: ``simulated_seq``'s pose on simulated frames, the input's elsewhere."""
+    mask = np.asarray(simulated, dtype=bool)
+    changes = {}
+    for key in ("root_pos", "joint_rot", "object_pos", "object_rot"):
+        arr = np.array(getattr(simulated_seq, key), copy=True)
+        arr[~mask] = getattr(kinematic, key)[~mask]
+        changes[key] = arr
+    return simulated_seq.replace(**changes)

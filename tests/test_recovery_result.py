@@ -1,0 +1,62 @@
+"""The result: inference from frame 0, S.6 failure against the input, restart from the buffer, fallback."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from recovery_toy_env import ToyRecoveryEnv
+
+from repho.recovery.buffers import FORWARD, init_direction
+from repho.recovery.result import FALLBACK, KinematicCheck, Segment, recover_result, restart_point
+from repho.rl.config import PPOConfig
+from repho.rl.ppo import PPOAgent
+from repho.task.config import TerminationConfig
+
+T = 30
+
+
+def setup():
+    torch.manual_seed(0)
+    env = ToyRecoveryEnv(1, T, terminations=False)
+    agent = PPOAgent(env.obs_dim, env.action_dim, PPOConfig(num_envs=1, horizon=4, minibatch_size=4,
+                                                            actor_hidden=(8,), critic_hidden=(8,)))
+    kin_states = env.kinematic.copy()
+    bufs = init_direction(kin_states, FORWARD)
+    joints = np.tile([0.0, 0.0, 1.0], (T, 52, 1))
+    kin = KinematicCheck(joints=joints, object_points=np.zeros((T, 4, 3)), contact=np.zeros((T, 2), dtype=bool))
+    return env, agent, kin_states, bufs, kin
+
+
+def test_whole_sequence_simulated_when_nothing_fails():
+    env, agent, kin_states, bufs, kin = setup()
+    res = recover_result(env, agent, bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
+    assert res.simulated.all() and res.fraction_simulated == 1.0
+    assert res.segments == (Segment(0, T - 1, True, "end_of_sequence"),)
+
+
+def test_failure_then_restart_from_buffer_with_fallback_between():
+    env, agent, kin_states, bufs, kin = setup()
+    kin.joints[10:15, :, 0] = 2.0  # the input jumps 2 m away on frames 10-14: rule (iv) fires at 10
+    bufs.self_.length[12, 0] = 40  # a good state after the failure, but frame 12 still fails
+    bufs.self_.length[16, 1] = 3  # too short (L_valid,1 = 5 here)
+    bufs.self_.length[17, 2] = 6
+    bufs.self_.state[17, 2] = kin_states[17] + 0.01
+    assert restart_point(bufs, 10, 5) == (12, 0)
+    res = recover_result(env, agent, bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
+    assert res.segments == (
+        Segment(0, 9, True, "joints"),
+        Segment(10, 16, False, FALLBACK),  # restart at 12 fails at once (12 is off too), next is 17
+        Segment(17, T - 1, True, "end_of_sequence"),
+    )
+    assert res.simulated.tolist() == [True] * 10 + [False] * 7 + [True] * (T - 17)
+    np.testing.assert_allclose(res.states[13], kin_states[13])  # fallback keeps K
+    np.testing.assert_allclose(res.states[17], kin_states[17] + 0.01)  # restarted from the slot
+    js = res.to_json()
+    assert js["simulated_frames"] == int(res.simulated.sum()) and js["segments"][0]["ended_by"] == "joints"
+
+
+def test_no_restart_point_gives_fallback_to_the_end():
+    env, agent, kin_states, bufs, kin = setup()
+    kin.joints[20:, :, 0] = 2.0
+    res = recover_result(env, agent, bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
+    assert res.segments == (Segment(0, 19, True, "joints"), Segment(20, T - 1, False, FALLBACK))
