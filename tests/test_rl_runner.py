@@ -44,7 +44,7 @@ def test_collect_truncates_at_max_episode_length_and_bootstraps():
         assert float(st.next_values[t, e]) != float(st.values[t + 1, e])
     stats = runner.update()
     assert stats.epoch == 1 and stats.env_steps == cfg.horizon * cfg.num_envs
-    for key in ("reward/mean", "reward_terms/track", "termination/deviation", "termination/time_limit",
+    for key in ("reward/mean", "reward_terms/track", "termination/deviation", "episode/time_limit_share",
                 "episode/length", "loss/actor", "loss/critic", "loss/bounds", "kl", "perf/steps_per_s",
                 "perf/update_share"):
         assert key in stats.scalars, key

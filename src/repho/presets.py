@@ -14,6 +14,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from repho.assets.config import SceneConfig
 from repho.errors import RephoError
 from repho.recovery.config import RecoveryConfig
 from repho.rl.config import PPOConfig
@@ -34,6 +35,8 @@ class RunConfig:
 
     preset: str
     """Preset the config was resolved from (overrides come on top)."""
+    scene: SceneConfig
+    """Humanoid + object + ground MJCF, Table S.1 physics parameters."""
     sim: SimConfig
     """Batched simulator stepping (substeps, threads, explosion guard)."""
     task: TaskConfig
@@ -51,9 +54,11 @@ class RunConfig:
             )
 
 
-STAGES: dict[str, type] = {"sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig}
+STAGES: dict[str, type] = {
+    "scene": SceneConfig, "sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig,
+}
 """RunConfig field -> stage config class. A class with ``paper()`` / ``cpu()`` gives each preset
-from them; a class without them (SimConfig) is the same in every preset: its defaults."""
+from them; a class without them (SceneConfig, SimConfig) is the same in every preset: its defaults."""
 
 
 def preset(name: str) -> RunConfig:

@@ -188,7 +188,7 @@ class Runner:
             scalars[f"reward_terms/{name}"] = total / steps
         for name, count in tally.causes.items():
             scalars[f"termination/{name}"] = count / max(tally.finished, 1)
-        scalars["termination/time_limit"] = tally.time_limit / max(tally.finished, 1)
+        scalars["episode/time_limit_share"] = tally.time_limit / max(tally.finished, 1)
         scalars["episode/length"] = mean_len
         scalars["episode/finished"] = float(tally.finished)
         scalars["perf/steps_per_s"] = steps / seconds
