@@ -296,16 +296,15 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
             r = r @ local[k, j]
         return r
 
-    def world_pos(k: int, joint: int) -> np.ndarray:
-        pos, _ = forward_kinematics(root_pos[k : k + 1], matrix_to_axis_angle(local[k : k + 1]), offsets)
-        return pos[0, joint]
+    # Hips and shoulders depend only on the root and spine, which are posed already: one FK pass.
+    anchor_pos, _ = forward_kinematics(root_pos, matrix_to_axis_angle(local), offsets)
 
-    contact_err = []
+    wrist_targets = np.zeros((n, 2, 3))
     for k in range(n):
         # 3. Legs.
         for side, (hip, knee, ankle) in legs.items():
             r_parent = world_rot(k, 0)
-            hip_p = world_pos(k, hip)
+            hip_p = anchor_pos[k, hip]
             l1 = np.linalg.norm(offsets[knee])
             l2 = np.linalg.norm(offsets[ankle])
             knee_p = _two_bone_middle(hip_p, feet[side][k], l1, l2, pole=np.array([1.0, 0.0, 0.0]))
@@ -319,7 +318,7 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
         for side, (sh, el, wr) in chain.items():
             sign = 1.0 if side == 0 else -1.0
             r_parent = world_rot(k, PARENTS[sh])
-            sh_p = world_pos(k, sh)
+            sh_p = anchor_pos[k, sh]
             l1 = np.linalg.norm(offsets[el])
             l2 = np.linalg.norm(offsets[wr])
             hang_dir = np.array([0.05, sign * np.cos(hang_angle), -np.sin(hang_angle)])
@@ -341,12 +340,16 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
             r_hang_hand = _rot_between(hand_along[side], target - el_p)
             r_hand = r_hand_box if hold[k] else (r_hand_box if w > 0.5 else r_hang_hand)
             local[k, wr] = r_el.T @ r_hand
-            if hold[k]:
-                contact_err.append(np.linalg.norm(world_pos(k, wr) - box_target))
+            wrist_targets[k, side] = box_target
 
-    if contact_err and max(contact_err) > 0.01:
+
+    joint_rot = matrix_to_axis_angle(local)
+    final_pos, _ = forward_kinematics(root_pos, joint_rot, offsets)
+    wrists = final_pos[:, [J["L_Wrist"], J["R_Wrist"]]]
+    contact_err = np.linalg.norm(wrists[hold] - wrist_targets[hold], axis=-1)
+    if contact_err.size and contact_err.max() > 0.01:
         raise RephoError(
-            f"example: hands cannot reach the box faces (error {max(contact_err):.3f} m); "
+            f"example: hands cannot reach the box faces (error {contact_err.max():.3f} m); "
             "reduce box_size width or hold_forward"
         )
 
@@ -356,7 +359,7 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
         fps=float(cfg.fps),
         skeleton_offsets=offsets.copy(),
         root_pos=root_pos,
-        joint_rot=matrix_to_axis_angle(local),
+        joint_rot=joint_rot,
         object_name="box",
         object_pos=object_pos,
         object_rot=object_rot,
