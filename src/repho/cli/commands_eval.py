@@ -1,4 +1,4 @@
-"""``repho evaluate`` (and, when their pipelines exist, ``repho benchmark`` / ``repho batch``)."""
+"""``repho evaluate``, ``repho benchmark`` and ``repho batch``."""
 
 from __future__ import annotations
 
@@ -8,13 +8,35 @@ import typer
 
 from repho.cli.output import emit
 
+EXTRA = {"allow_extra_args": True, "ignore_unknown_options": False}
+"""Lets ``--clips a b c`` take several paths: the ones after the first arrive as extra arguments."""
+
 
 def _fmt(value: object) -> str:
     return f"{value:.3f}" if isinstance(value, float) else str(value)
 
 
+def _paths(first: list[Path], extra: list[str]) -> tuple[Path, ...]:
+    items = [str(p) for p in first] + list(extra)
+    return tuple(Path(part) for item in items for part in item.split(",") if part)
+
+
+def _methods(text: str) -> tuple[str, ...]:
+    return tuple(m.strip() for m in text.split(",") if m.strip())
+
+
+def _resources(address: str | None, cpus: int | None, cpus_per_run: float, gpus_per_run: float):
+    from repho.pipeline.jobs import Resources
+
+    return Resources(cpus_per_job=cpus_per_run, gpus_per_job=gpus_per_run, address=address, local_cpus=cpus)
+
+
+def _progress(job, payload) -> None:
+    print(f"done {job.method}/{job.name}: SR-F {payload['sr_f']:.1f}%", flush=True)
+
+
 def register(app: typer.Typer) -> None:
-    """Add ``evaluate`` to the app."""
+    """Add ``evaluate``, ``benchmark`` and ``batch`` to the app."""
 
     @app.command("evaluate")
     def evaluate_cmd(
@@ -30,3 +52,50 @@ def register(app: typer.Typer) -> None:
         payload = summary(evaluate_path(pred, gt, ref))
         lines = [f"{k}: {_fmt(v)}" for k, v in payload.items() if k != "failures"]
         emit(payload, as_json, lines)
+
+    @app.command("benchmark", context_settings=EXTRA)
+    def benchmark_cmd(
+        ctx: typer.Context,
+        clips: list[Path] = typer.Option(..., "--clips", help="Clean clips (several after one --clips, or comma-separated)."),
+        noise: str = typer.Option("medium", "--noise", help="Noise level: low, medium or high."),
+        budget: float = typer.Option(..., "--budget", help="Minutes per (clip, method) run, the same for every method."),
+        methods: str = typer.Option("kinematic,baseline,recover", "--methods", help="Comma-separated methods."),
+        out: Path = typer.Option(..., "--out", help="Output folder (resumable)."),
+        init: Path = typer.Option(None, "--init", help="Pre-trained policy checkpoint for the learning methods."),
+        seed: int = typer.Option(0, "--seed", help="Noise seed (clip k uses seed + k)."),
+        preset: str = typer.Option("cpu", "--preset", help="Config preset of the learning methods."),
+        address: str = typer.Option(None, "--address", help="Ray cluster address (default: a local Ray)."),
+        cpus: int = typer.Option(None, "--cpus", help="CPUs of the local Ray instance (default: all)."),
+        cpus_per_run: float = typer.Option(1.0, "--cpus-per-run", help="CPUs each run asks Ray for."),
+        gpus_per_run: float = typer.Option(0.0, "--gpus-per-run", help="GPUs each run asks Ray for."),
+        as_json: bool = typer.Option(False, "--json", help="Print table.json instead of table.md."),
+    ) -> None:
+        """Noisy inputs from clean clips, every method with the same budget, Table S.4 widened."""
+        from repho.pipeline.benchmark import BenchmarkPlan, benchmark
+
+        plan = BenchmarkPlan(clips=_paths(clips, ctx.args), noise=noise, seed=seed, budget_minutes=budget,
+                             methods=_methods(methods), out=out, init=init, preset=preset)
+        table = benchmark(plan, _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress)
+        emit(table, as_json, [(out / "table.md").read_text().rstrip()])
+
+    @app.command("batch", context_settings=EXTRA)
+    def batch_cmd(
+        ctx: typer.Context,
+        inputs: list[Path] = typer.Argument(..., metavar="INPUTS...", help="Sequences to process."),
+        out: Path = typer.Option(..., "--out", help="Output folder (resumable)."),
+        methods: str = typer.Option("recover", "--methods", help="Comma-separated methods."),
+        budget: float = typer.Option(60.0, "--budget", help="Minutes per (sequence, method) run."),
+        init: Path = typer.Option(None, "--init", help="Pre-trained policy checkpoint."),
+        preset: str = typer.Option("cpu", "--preset", help="Config preset."),
+        address: str = typer.Option(None, "--address", help="Ray cluster address (default: a local Ray)."),
+        cpus: int = typer.Option(None, "--cpus", help="CPUs of the local Ray instance (default: all)."),
+        cpus_per_run: float = typer.Option(1.0, "--cpus-per-run", help="CPUs each run asks Ray for."),
+        gpus_per_run: float = typer.Option(0.0, "--gpus-per-run", help="GPUs each run asks Ray for."),
+        as_json: bool = typer.Option(False, "--json", help="Print table.json instead of table.md."),
+    ) -> None:
+        """Run methods on your own sequences (no ground truth): success and plausibility per sequence."""
+        from repho.pipeline.batch import batch
+
+        table = batch(_paths(inputs, ctx.args), out, _methods(methods), budget, init, preset,
+                      _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress)
+        emit(table, as_json, [(out / "table.md").read_text().rstrip()])

@@ -50,9 +50,20 @@ def is_run_folder(path: Path) -> bool:
 
 
 def write_run_result(root: Path, output: HOISequence, kinematic_input: HOISequence,
-                     simulated: np.ndarray, hand_contact: np.ndarray) -> None:
-    """Write result.npz, result_frames.npz and input.npz into the run folder ``root`` (atomically)."""
+                     simulated: np.ndarray | None, hand_contact: np.ndarray | None) -> None:
+    """Write result.npz, result_frames.npz and input.npz into the run folder ``root`` (atomically).
+
+    ``simulated`` and ``hand_contact`` are both given (a simulated run) or both None (a kinematic
+    output: no result_frames.npz; every frame counts as produced, contact is judged geometrically).
+    result.npz is written last, so its presence marks the run finished.
+    """
     root = Path(root)
+    if simulated is None or hand_contact is None:
+        if simulated is not None or hand_contact is not None:
+            raise ValueError("give both simulated and hand_contact, or neither")
+        save(kinematic_input, root / INPUT_NPZ)
+        save(output, root / RESULT_NPZ)
+        return
     t = output.num_frames
     simulated = np.asarray(simulated, dtype=bool)
     hand_contact = np.asarray(hand_contact, dtype=bool)

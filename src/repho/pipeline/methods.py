@@ -1,0 +1,59 @@
+"""The methods ``repho benchmark`` / ``repho batch`` can run on one input, by name.
+
+Each is ``fn(input_path, run_dir, budget_s, init, preset) -> None`` and leaves a finished run folder
+(:func:`repho.pipeline.run_result.write_run_result`). ``kinematic`` is the input itself;
+``baseline`` and ``recover`` call the train / recover pipelines' ``run_for_benchmark`` entry point
+(same signature; docs/architecture.md), which each pipeline module provides.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from pathlib import Path
+
+from repho.data.loaders.registry import LoadOptions, load_sequence
+from repho.errors import RephoError
+from repho.pipeline.run_result import write_run_result
+
+MethodFn = Callable[[Path, Path, float, "Path | None", str], None]
+
+
+def kinematic(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+    """The kinematic input as the output (no simulation; budget, init and preset unused)."""
+    seq = load_sequence(input_path, None, LoadOptions()).sequence
+    write_run_result(run_dir, seq, seq, None, None)
+
+
+PIPELINE_ENTRIES = {
+    "baseline": "repho.pipeline.train",
+    "recover": "repho.pipeline.recover",
+}
+"""Method -> module whose ``run_for_benchmark`` runs it (``repho train`` / ``repho recover``)."""
+
+METHODS = ("kinematic",) + tuple(PIPELINE_ENTRIES)
+"""Method names in table order."""
+
+
+def method_fn(name: str) -> MethodFn:
+    """The function of a method name; an unknown or unavailable method raises RephoError."""
+    if name == "kinematic":
+        return kinematic
+    if name not in PIPELINE_ENTRIES:
+        raise RephoError(f"--methods: unknown method {name!r}; choose from {', '.join(METHODS)}")
+    module = PIPELINE_ENTRIES[name]
+    try:
+        fn = getattr(importlib.import_module(module), "run_for_benchmark")
+    except (ImportError, AttributeError):
+        raise RephoError(f"--methods: {name} needs {module}.run_for_benchmark, which this build of repho "
+                         "does not have yet") from None
+    return fn
+
+
+def check_methods(names: list[str]) -> list[str]:
+    """Validate a method list (unknown or unavailable names raise RephoError before any work starts)."""
+    if not names:
+        raise RephoError("--methods: give at least one method")
+    for name in names:
+        method_fn(name)
+    return names
