@@ -15,6 +15,7 @@ import trimesh
 from repho.data.default_skeleton import DEFAULT_PELVIS_HEIGHT, DEFAULT_SKELETON_OFFSETS
 from repho.data.sequence import HOISequence
 from repho.task.config import TaskConfig
+from repho.task.distance_field import build_distance_field
 from repho.task.reference import Reference, forward_targets, reference_contact, sample_object_points
 
 
@@ -43,7 +44,8 @@ def kinematic_reference(seq: HOISequence, cfg: TaskConfig) -> Reference:
     contact, notes = reference_contact(seq, joints)
     states = np.stack([np.arange(seq.num_frames, dtype=np.float64), np.ones(seq.num_frames)], axis=1)
     points = sample_object_points(seq, cfg.num_object_points, cfg.object_points_seed)
-    return Reference(seq.fps, targets, contact, points, states, slice(1, 2), notes=notes)
+    field = build_distance_field(seq.object_vertices, seq.object_faces, cfg.distance_field)
+    return Reference(seq.fps, targets, contact, points, states, slice(1, 2), field, notes=notes)
 
 
 @dataclass

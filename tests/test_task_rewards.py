@@ -125,3 +125,11 @@ def test_total_reward_modes():
     assert total_reward(terms, CFG).item() == pytest.approx(0.5 * 0.8 * 1.0 * 0.9 * 0.99)
     ws = RewardConfig(combination="weighted_sum")
     assert total_reward(terms, ws).item() == pytest.approx(0.4 * 0.5 + 0.3 * 0.8 + 0.1 * 1.0 + 0.1 * 0.9 + 0.1 * 0.99)
+
+
+def test_joint_object_distance_matches_brute_force_far_from_origin():
+    g = torch.Generator().manual_seed(0)
+    pts = torch.rand((2, 300, 3), generator=g) * 0.4 + torch.tensor([50.0, -30.0, 0.2])
+    joints = pts[:, :52] + torch.tensor([0.004, 0.0, 0.0])  # 4 mm from a point (or closer)
+    brute = torch.cdist(joints.double(), pts.double()).amin(dim=-1)
+    torch.testing.assert_close(joint_object_distance(joints, pts).double(), brute, atol=2e-5, rtol=0)

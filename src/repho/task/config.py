@@ -128,6 +128,22 @@ class ActionConfig:
 
 
 @dataclass(frozen=True)
+class DistanceFieldConfig:
+    """Resolution and extent of the precomputed object distance field."""
+
+    voxel: float = 0.02
+    """Grid spacing, metres (coarsened automatically to stay under ``max_voxels``)."""
+    margin: float = 0.6
+    """Metres the grid extends beyond the object's bounding box on every side."""
+    max_voxels: int = 2_000_000
+    """Upper bound on grid nodes (memory: 4 bytes each)."""
+    samples: int = 50_000
+    """Surface samples the grid distances are measured to."""
+    seed: int = 0
+    """Seed of the surface sampling."""
+
+
+@dataclass(frozen=True)
 class TaskConfig:
     """The tracking task: one sequence, one direction per env, physics stepping at the control rate."""
 
@@ -151,6 +167,8 @@ class TaskConfig:
     contact_point_distance: float = 0.02
     """Metres; a hand joint closer than this to an object point forms a contact point pair (Eq. 10)
     when contact points are taken from a simulated state."""
+    distance_field: DistanceFieldConfig = dataclasses.field(default_factory=DistanceFieldConfig)
+    """The precomputed object distance field giving the per-joint distances d of Eq. 11."""
 
     @classmethod
     def paper(cls) -> TaskConfig:

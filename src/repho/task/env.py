@@ -175,7 +175,7 @@ class TrackingEnv:
         return targets
 
     def _phys(self, sim) -> PhysState:
-        return phys_state_from_frame(sim, self.reference.object_points)
+        return phys_state_from_frame(sim, self.reference.object_points, self.reference.field)
 
     def _futures(self) -> list[RefFrames]:
         return [self.reference.frames(self.frame + self.direction * int(k), self.direction) for k in self._offsets]

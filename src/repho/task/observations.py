@@ -22,7 +22,7 @@ at z = 0).
 | current | object_linvel | 3 | H v_o |
 | current | object_angvel | 3 | H w_o |
 | current | hand_force | 2 | log(1 + f / scale), left, right contact-force sensors |
-| current | joint_object_distance | 52 | d_j = min over object points of the distance to joint j (Eq. 11's d) |
+| current | joint_object_distance | 52 | d_j = distance of joint j to the object surface (Eq. 11's d; distance field) |
 | future k | body_pos_diff | 52 x 3 = 156 | H (p_hat_j - p_j) |
 | future k | body_rot_diff | 52 x 6 = 312 | 6D(R_j^T R_hat_j) |
 | future k | hinge_diff | 153 | q_hat - q |
@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import torch
 
 from repho.task.config import ObservationConfig
+from repho.task.distance_field import DistanceField
 from repho.task.torch_rotations import heading_matrix_inv, matrix_to_6d, quat_to_matrix
 
 CURRENT_FEATURES: tuple[tuple[str, int], ...] = (
@@ -140,13 +141,13 @@ def observation_layout(cfg: ObservationConfig) -> list[tuple[str, int, int]]:
 def _rotate(h: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     """(E, 3, 3) heading inverse applied to (E, ..., 3) vectors."""
     flat = v.reshape(v.shape[0], -1, 3)
-    return torch.einsum("eij,enj->eni", h, flat).reshape(v.shape)
+    return torch.matmul(flat, h.transpose(1, 2)).reshape(v.shape)
 
 
 def _rotate_mat(h: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
     """(E, 3, 3) heading inverse applied to (E, ..., 3, 3) rotations."""
     flat = r.reshape(r.shape[0], -1, 3, 3)
-    return torch.einsum("eij,enjk->enik", h, flat).reshape(r.shape)
+    return torch.matmul(h[:, None], flat).reshape(r.shape)
 
 
 def current_features(s: PhysState, cfg: ObservationConfig) -> torch.Tensor:
@@ -194,11 +195,11 @@ def observe(s: PhysState, futures: list[RefFrames], cfg: ObservationConfig) -> t
     return torch.cat([current_features(s, cfg)] + [future_features(s, f) for f in futures], dim=-1)
 
 
-def phys_state_from_frame(frame, object_points_local: torch.Tensor) -> PhysState:
+def phys_state_from_frame(frame, object_points_local: torch.Tensor, field: DistanceField) -> PhysState:
     """PhysState from a :class:`repho.sim` SimFrame; ``object_points_local (P, 3)`` (object frame)
-    give the object points in world and the per-joint distances d (Eq. 11)."""
+    are placed in world; ``field`` gives the per-joint distances d (Eq. 11)."""
     object_rot = quat_to_matrix(frame.object_quat)
-    points = torch.einsum("eij,pj->epi", object_rot, object_points_local) + frame.object_pos[:, None]
+    points = torch.matmul(object_points_local, object_rot.transpose(1, 2)) + frame.object_pos[:, None]
     return PhysState(
         body_pos=frame.body_pos,
         body_quat=frame.body_quat,
@@ -213,6 +214,6 @@ def phys_state_from_frame(frame, object_points_local: torch.Tensor) -> PhysState
         object_linvel=frame.object_linvel,
         object_angvel=frame.object_angvel,
         hand_force=frame.hand_force,
-        joint_object_distance=torch.cdist(frame.body_pos, points).amin(dim=-1),
+        joint_object_distance=field.world(frame.body_pos, frame.object_pos, object_rot),
         object_points=points,
     )

@@ -24,6 +24,7 @@ from repho.data.skeleton import LEFT_HAND, RIGHT_HAND
 from repho.errors import RephoError
 from repho.task.config import TaskConfig
 from repho.task.observations import RefFrames
+from repho.task.distance_field import DistanceField
 from repho.task.torch_rotations import quat_to_matrix
 
 HAND_JOINTS: tuple[int, ...] = tuple(LEFT_HAND) + tuple(RIGHT_HAND)
@@ -76,6 +77,7 @@ class Reference:
         object_points: np.ndarray,
         kinematic_states: np.ndarray,
         velocity_columns: slice,
+        field: DistanceField,
         device: str | torch.device = "cpu",
         notes: tuple[str, ...] = (),
     ) -> None:
@@ -88,6 +90,7 @@ class Reference:
             object_points: (P, 3) object surface points in the object frame.
             kinematic_states: (T, S) float64 simulator states of the reference frames, forward time.
             velocity_columns: the state columns holding velocities (negated for the backward direction).
+            field: the object's distance field (per-joint distances d, Eq. 11), on ``device``.
             device: where the tensors live.
             notes: messages for the user about how the reference was made (e.g. label source).
         """
@@ -99,6 +102,7 @@ class Reference:
         def both(a):
             return torch.stack([f32(a), f32(a)]).contiguous()
 
+        self.field = field
         self.object_points = f32(object_points)
         self.contact = torch.as_tensor(np.asarray(contact, dtype=bool), device=self.device)
         self.body_pos = both(targets.body_pos)
@@ -133,15 +137,15 @@ class Reference:
         return int(self.object_points.shape[0])
 
     def _distance(self, body_pos: torch.Tensor, object_pos: torch.Tensor, object_rot: torch.Tensor) -> torch.Tensor:
-        """(..., 52) per-joint minimum distance to the object points (d_hat of Eq. 11)."""
+        """(..., 52) per-joint distance to the object surface (d_hat of Eq. 11), by the field."""
         lead = body_pos.shape[:-2]
-        pts = self.world_points(object_pos.reshape(-1, 3), object_rot.reshape(-1, 3, 3))
-        d = torch.cdist(body_pos.reshape(-1, body_pos.shape[-2], 3), pts).amin(dim=-1)
+        d = self.field.world(body_pos.reshape(-1, body_pos.shape[-2], 3), object_pos.reshape(-1, 3),
+                             object_rot.reshape(-1, 3, 3))
         return d.reshape(lead + (body_pos.shape[-2],))
 
     def world_points(self, object_pos: torch.Tensor, object_rot: torch.Tensor) -> torch.Tensor:
         """(E, 3) positions and (E, 3, 3) rotations -> (E, P, 3) object points in world."""
-        return torch.einsum("eij,pj->epi", object_rot, self.object_points) + object_pos[:, None]
+        return torch.matmul(self.object_points, object_rot.transpose(1, 2)) + object_pos[:, None]
 
     def clamp(self, frames: torch.Tensor) -> torch.Tensor:
         """Frame indices clamped to [0, T - 1]."""
