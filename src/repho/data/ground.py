@@ -209,6 +209,7 @@ def estimate_ground(
     cfg: GroundConfig,
     up_axis: str | None = None,
     ground_height: float | None = None,
+    prior_up: np.ndarray | None = None,
 ) -> GroundFit:
     """Fit the ground to a camera-frame sequence.
 
@@ -217,8 +218,10 @@ def estimate_ground(
         object_vertices: (T, V, 3) object vertices, input frame, or None.
         up_axis: ``--up-axis`` override (fixes the normal).
         ground_height: ``--ground-height`` override (plane offset along the up axis, metres).
+        prior_up: expected up direction of the input frame (default camera -y).
     """
-    prior = parse_up_axis(up_axis) if up_axis is not None else CAMERA_UP
+    default = CAMERA_UP if prior_up is None else np.asarray(prior_up, float) / np.linalg.norm(prior_up)
+    prior = parse_up_axis(up_axis) if up_axis is not None else default
     feet = foot_support_points(joints, prior)
     points = feet if object_vertices is None else np.concatenate([feet, lowest_points(object_vertices, prior)], 0)
     if up_axis is not None:
