@@ -73,10 +73,13 @@ def test_table_s1_values_in_model(box_scene):
     assert np.all(m.geom_friction[[ground] + obj + human, 0] == pytest.approx(0.9))
     assert m.geom_margin[obj[0]] == pytest.approx(0.015)
     assert m.geom_margin[ground] == 0 and np.all(m.geom_margin[human] == 0)
-    assert m.geom_solref[obj[0], 1] == pytest.approx(damping_ratio_from_restitution(0.1), abs=1e-5)
-    # object-ground pair: average restitution (0.7 + 0.1) / 2, margin = 0 + 0.015
+    # restitution 0.1 -> 0.591, raised to min_damping_ratio 0.6
+    assert damping_ratio_from_restitution(0.1) < 0.6 and m.geom_solref[obj[0], 1] == pytest.approx(0.6)
+    # object-ground pair: average restitution (0.7 + 0.1) / 2 -> 0.280 -> 0.6; margin = 0 + 0.015
     assert m.npair == len(obj)
-    assert m.pair_solref[0, 1] == pytest.approx(damping_ratio_from_restitution(0.4), abs=1e-5)
+    assert m.pair_solref[0, 1] == pytest.approx(0.6)
+    low = build_scene(_seq(trimesh.creation.box((0.4, 0.3, 0.3))), SceneConfig(min_damping_ratio=0.0)).model
+    assert low.pair_solref[0, 1] == pytest.approx(damping_ratio_from_restitution(0.4), abs=1e-5)
     assert m.pair_margin[0] == pytest.approx(0.015) and m.pair_friction[0, 0] == pytest.approx(0.9)
 
 
@@ -86,8 +89,12 @@ def test_object_rests_at_its_rest_offset(box_scene):
     d.qpos[box_scene.object_qpos:box_scene.object_qpos + 3] = [3.0, 3.0, 0.2]
     for _ in range(90):
         mujoco.mj_step(m, d)
-    z = d.qpos[box_scene.object_qpos + 2]
-    assert z - 0.15 == pytest.approx(0.015, abs=0.003)  # box half height 0.15 + rest offset
+    zs = []
+    for _ in range(60):
+        mujoco.mj_step(m, d)
+        zs.append(d.qpos[box_scene.object_qpos + 2])
+    assert np.mean(zs) - 0.15 == pytest.approx(0.015, abs=0.002)  # box half height 0.15 + rest offset
+    assert np.ptp(zs) < 5e-4  # at rest, no hopping
 
 
 def _hold(scene, integrator: str, steps: int = 120) -> tuple[bool, float]:

@@ -114,6 +114,11 @@ class SceneConfig:
     """Table S.1 "Ground restitution" = 0.7 (mapped to the ground's solref damping ratio)."""
     object_restitution: float = 0.1
     """Table S.1 "Object contact restitution" = 0.1 (mapped to the object's solref damping ratio)."""
+    min_damping_ratio: float = 0.6
+    """Lower bound on the solref damping ratio of the object's contacts. Below it a box resting on
+    the ground hops in a limit cycle at dt = 1/60 (measured: 3 mm at 0.5 and 0.3, none at 0.6), so
+    the Table S.1 restitutions (object-ground 0.4 -> 0.28, object 0.1 -> 0.59) are raised to 0.6;
+    a 0.5 m drop then rebounds with e = 0.22 instead of 0.4."""
     object_contact_stiffness: float = 30000.0
     """Table S.1 "Object contact stiffness" = 30000 N/m (mapped to the object's solref time
     constant with the object's mass)."""

@@ -14,9 +14,9 @@ Table S.1 (IsaacGym / PhysX values) row by row, and what each becomes here:
 | Rest offset | 0.0 | human and ground geom ``margin`` = 0 (a pair rests at the sum of its margins, as PhysX rests at the sum of rest offsets) |
 | Object contact rest offset | 0.015 | object geom ``margin`` = 0.015: contacts with the object settle 1.5 cm apart, as in the paper's setup |
 | Max depenetration velocity | 100 m/s | no MuJoCo setting: penetration is removed by the soft-contact spring over ~timeconst (>= 2 dt), i.e. at ~d / 0.033 s, far below 100 m/s, so the cap never binds |
-| Ground restitution | 0.7 | object-ground contacts: explicit ``<pair>`` per object geom with PhysX's default "average" combine, e = (0.7 + 0.1) / 2 = 0.4 -> solref dampratio 0.280 (``damping_ratio_from_restitution``), timeconst from the object's stiffness (``min_timeconst`` bound). Human-ground contacts use the human's critically damped default instead (PhysX's average would give e = 0.35; at MuJoCo's stability-bounded spring frequency of 1 / (2 dt) that lets a falling humanoid sink ~10 cm into the ground, seen) |
+| Ground restitution | 0.7 | object-ground contacts: explicit ``<pair>`` per object geom with PhysX's default "average" combine, e = (0.7 + 0.1) / 2 = 0.4 -> solref dampratio 0.280 (``damping_ratio_from_restitution``), raised to ``min_damping_ratio`` 0.6 (below it a resting object hops; measured rebound e = 0.22), timeconst from the object's stiffness (``min_timeconst`` bound). Human-ground contacts use the human's critically damped default instead (PhysX's average would give e = 0.35; at MuJoCo's stability-bounded spring frequency of 1 / (2 dt) that lets a falling humanoid sink ~10 cm into the ground, seen) |
 | Object & ground friction | 0.9 | ``friction`` 0.9 on every geom (human included) |
-| Object contact restitution | 0.1 | object geom solref dampratio = 0.5912 (human-object contacts) |
+| Object contact restitution | 0.1 | object geom solref dampratio = 0.5912, raised to ``min_damping_ratio`` 0.6 (human-object contacts) |
 | Object contact damping | 1000 | not mapped separately: solref has one damping ratio and it is set by the restitution row (with the objects' 2-20 kg the PhysX damping gives zeta = d / (2 sqrt(k m)) = 0.65-2.0, an equally non-bouncing contact) |
 | Object contact stiffness | 30000 N/m | object solref timeconst = 1 / (zeta sqrt(k / m_object)), raised to the stable bound 2 dt / min(zeta, 1) (``solref_timeconst``) |
 | Object density | 500 | object geom ``density`` |
@@ -127,7 +127,8 @@ def _ground(cfg: SceneConfig) -> ET.Element:
 
 def ground_object_solref(mass: float, cfg: SceneConfig) -> tuple[float, float]:
     """(timeconst, dampratio) of object-ground contacts: PhysX's average restitution combine."""
-    zeta = damping_ratio_from_restitution(0.5 * (cfg.ground_restitution + cfg.object_restitution))
+    zeta = max(damping_ratio_from_restitution(0.5 * (cfg.ground_restitution + cfg.object_restitution)),
+               cfg.min_damping_ratio)
     return solref_timeconst(cfg.object_contact_stiffness, mass, zeta, cfg.timestep), zeta
 
 
@@ -143,7 +144,7 @@ def _ground_pairs(object_geoms: list[str], mass: float, cfg: SceneConfig) -> lis
 
 def _object_body(seq: HOISequence, geo: ObjectGeometry, cfg: SceneConfig) -> tuple[ET.Element, list[ET.Element], float]:
     mass = geo.volume * cfg.object_density
-    zeta = damping_ratio_from_restitution(cfg.object_restitution)
+    zeta = max(damping_ratio_from_restitution(cfg.object_restitution), cfg.min_damping_ratio)
     tc = solref_timeconst(cfg.object_contact_stiffness, mass, zeta, cfg.timestep)
     quat = matrix_to_quat(seq.object_rot[0])
     body = ET.Element("body", {"name": OBJECT_BODY, "pos": _fmt(seq.object_pos[0]), "quat": _fmt(quat)})
