@@ -161,3 +161,23 @@ def test_largebox_scene_from_shared_mesh():
     assert scene.object_geometry.kind == "hulls" and len(scene.object_geometry.hull_files) <= 64
     assert 1.0 < scene.object_mass < 60.0
     assert scene.model.nu == 153
+
+
+def test_hand_force_sensor_reads_the_weight_on_the_palm():
+    scene = build_scene(_seq(trimesh.creation.box((0.06, 0.06, 0.06)), z=0.03), SceneConfig())
+    m = scene.model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    palm = m.geom("L_Wrist_geom").id
+    top = d.geom_xpos[palm][2] + m.geom_size[palm][2]
+    a = scene.object_qpos
+    d.qpos[a:a + 3] = [d.geom_xpos[palm][0], d.geom_xpos[palm][1], top + 0.03 + 0.016]
+    left, right = [], []
+    for _ in range(60):
+        d.qpos[:7], d.qvel[:6] = m.qpos0[:7], 0.0  # pin the root: only the arm's PD holds the box
+        mujoco.mj_step(m, d)
+        left.append(np.linalg.norm(d.sensordata[scene.hand_touch_adr[0]:scene.hand_touch_adr[0] + 3]))
+        right.append(np.linalg.norm(d.sensordata[scene.hand_touch_adr[1]:scene.hand_touch_adr[1] + 3]))
+    weight = scene.object_mass * 9.81
+    assert np.mean(left[-15:]) == pytest.approx(weight, rel=0.2)
+    assert max(right) == 0.0
