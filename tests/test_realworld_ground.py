@@ -95,3 +95,34 @@ def test_fill_rotations_slerps_halfway():
     aa[2, 0] = [0, 0, 1.0]
     out = fill_axis_angles(aa, np.array([True, False, True]))
     assert np.allclose(out[1, 0], [0, 0, 0.5])
+
+
+def test_sitting_person_ground_comes_from_the_static_chair_legs():
+    """Feet dangling at random heights above the floor; the chair's four leg tips fix the plane."""
+    rng = np.random.default_rng(3)
+    cam = Rotation.from_euler("x", 30.0, degrees=True)
+    t = 20
+    legs = np.array([[0.0, 1.2, 3.0], [0.4, 1.2, 3.0], [0.0, 1.2, 3.4], [0.4, 1.2, 3.4]])
+    seat = legs - np.array([0.0, 0.45, 0.0])
+    chair = cam.apply(np.concatenate([legs, seat]))
+    joints = np.zeros((t, 52, 3))
+    joints[:] = cam.apply([0.2, 0.2, 3.2])
+    for j in (7, 8, 10, 11):
+        joints[:, j] = cam.apply(np.stack([np.full(t, 0.2), rng.uniform(0.7, 1.0, t), np.full(t, 3.0)], 1))
+    joints[:, 15] = cam.apply([0.2, -0.6, 3.2])
+    fit = estimate_ground(joints, np.tile(chair, (t, 1, 1)), CFG)
+    up = cam.apply([0.0, -1.0, 0.0])
+    assert np.degrees(np.arccos(fit.normal @ up)) < 0.5 and not fit.degenerate
+    assert np.allclose(fit.apply_points(chair[:4])[:, 2], 0.0, atol=1e-6)
+
+
+def test_object_on_a_table_does_not_lift_the_ground_above_the_feet():
+    rng = np.random.default_rng(4)
+    t = 30
+    joints = np.zeros((t, 52, 3))
+    for j in (7, 8, 10, 11):
+        joints[:, j] = np.stack([rng.uniform(-1, 1, t), np.full(t, 1.0), rng.uniform(2, 4, t)], 1)
+    joints[:, 15] = [0.0, -0.6, 3.0]
+    box = np.array([[x, y, z] for x in (0, 0.3) for y in (0.2, 0.3) for z in (3.0, 3.3)])  # on a table
+    fit = estimate_ground(joints, np.tile(box, (t, 1, 1)), CFG)
+    assert np.isclose(fit.height, -1.0, atol=1e-6)

@@ -2,8 +2,9 @@
 
 Camera-frame inputs (VisTracker, BEHAVE, InterCap, InterTrack; OpenCV axes x right, y down, z
 forward) have no ground. The ground is fitted as a robust plane through *support points*: per frame
-the lowest foot joint (ankle or toe) of each foot, plus per frame the lowest object vertex (the
-supporting plane of a chair, stool or mat the person sits or lies on; lifted objects are outliers).
+the lowest foot joint (ankle or toe) of each foot, plus per frame the extremes of the object's lowest
+patch of vertices (the supporting plane of a chair, stool or mat the person sits or lies on; lifted
+objects are outliers).
 repho's humanoid puts each sole at its toe-joint height (``repho.data.default_skeleton``), so a plane
 through the lowest foot joints is where the simulated feet stand.
 
@@ -99,10 +100,24 @@ def foot_support_points(joints: np.ndarray, up: np.ndarray) -> np.ndarray:
     return np.concatenate(pts, 0)
 
 
-def lowest_points(vertices: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """(T, V, 3) -> (T, 3) per frame the vertex lowest along ``up``."""
-    idx = np.argmin(vertices @ up, axis=1)
-    return vertices[np.arange(vertices.shape[0]), idx]
+def object_support_points(vertices: np.ndarray, up: np.ndarray, band: float) -> np.ndarray:
+    """(T, V, 3) -> (K, 3): per frame the extremes of the object's lowest patch.
+
+    The patch is the vertices within ``band`` of the frame's lowest one along ``up`` (a box's bottom
+    face, a chair's leg tips); its extremes along two horizontal axes (up to 4 points) let a static
+    object alone fix the ground's tilt.
+    """
+    e = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
+    h1 = e - (e @ up) * up
+    h1 /= np.linalg.norm(h1)
+    h2 = np.cross(up, h1)
+    out = []
+    for v in vertices:
+        h = v @ up
+        patch = v[h < h.min() + band]
+        ext = [patch[f(patch @ axis)] for axis in (h1, h2) for f in (np.argmin, np.argmax)]
+        out.append(np.unique(np.array(ext), axis=0))
+    return np.concatenate(out, 0)
 
 
 def _score(points: np.ndarray, n: np.ndarray, d: float, cfg: GroundConfig) -> tuple[float, np.ndarray]:
@@ -125,7 +140,8 @@ def _best_height(points: np.ndarray, n: np.ndarray, cfg: GroundConfig) -> tuple[
 
 
 def fit_plane(
-    points: np.ndarray, prior_up: np.ndarray, cfg: GroundConfig, fallback_up: np.ndarray | None = None
+    points: np.ndarray, prior_up: np.ndarray, cfg: GroundConfig, fallback_up: np.ndarray | None = None,
+    heads: np.ndarray | None = None,
 ) -> tuple[np.ndarray, float, np.ndarray, bool]:
     """Robust ground plane through support points.
 
@@ -133,12 +149,18 @@ def fit_plane(
         points: (N, 3) support points, input frame.
         prior_up: (3,) unit prior up direction (candidate normals lie within ``max_tilt_deg`` of it).
         fallback_up: (3,) up direction used when the tilt is unobservable (default ``prior_up``).
+        heads: (T, 3) head positions; a candidate plane with the median head less than
+            ``min_head_clearance`` above it is rejected (e.g. a vertical plane through moving feet).
     Returns:
         normal (3,) (oriented along the prior), height, inlier mask (N,), degenerate flag.
     """
     rng = np.random.default_rng(cfg.seed)
     cos_max = np.cos(np.radians(cfg.max_tilt_deg))
-    d0, inl0 = _best_height(points, prior_up, cfg)
+
+    def allowed(n: np.ndarray, d: float) -> bool:
+        return heads is None or float(np.median(heads @ n - d)) >= cfg.min_head_clearance
+
+    d0, _ = _best_height(points, prior_up, cfg)
     best = (_score(points, prior_up, d0, cfg)[0], prior_up, d0)
     n_pts = points.shape[0]
     if n_pts >= 3:
@@ -151,32 +173,31 @@ def fit_plane(
             n = n / norm
             if n @ prior_up < 0:
                 n = -n
-            if n @ prior_up < cos_max:
-                continue
             d = float(n @ a)
+            if n @ prior_up < cos_max or not allowed(n, d):
+                continue
             s, _ = _score(points, n, d, cfg)
             if s > best[0]:
                 best = (s, n, d)
     _, n, d = best
     _, inl = _score(points, n, d, cfg)
     sel = points[inl]
-    if sel.shape[0] >= 3:
-        centred = sel - sel.mean(0)
-        _, sv, vt = np.linalg.svd(centred, full_matrices=False)
-        spread = 4.0 * sv[1] / np.sqrt(sel.shape[0])  # ~ the extent of a uniform spread
-        if spread < cfg.min_spread:
-            up = prior_up if fallback_up is None else fallback_up
-            d, inl = _best_height(points, up, cfg)
-            return up.copy(), d, inl, True
-        n_ref = vt[2] if vt[2] @ prior_up >= 0 else -vt[2]
-        if n_ref @ prior_up >= cos_max:
-            n = n_ref
-        d = float(np.median(sel @ n))
-        _, inl = _score(points, n, d, cfg)
-        return n, d, inl, False
     up = prior_up if fallback_up is None else fallback_up
-    d, inl = _best_height(points, up, cfg)
-    return up.copy(), d, inl, True
+    if sel.shape[0] < 3:
+        d, inl = _best_height(points, up, cfg)
+        return up.copy(), d, inl, True
+    centred = sel - sel.mean(0)
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    spread = 4.0 * sv[1] / np.sqrt(sel.shape[0])  # ~ the extent of a uniform spread
+    if spread < cfg.min_spread:
+        d, inl = _best_height(points, up, cfg)
+        return up.copy(), d, inl, True
+    n_ref = vt[2] if vt[2] @ prior_up >= 0 else -vt[2]
+    d_ref = float(np.median(sel @ n_ref))
+    if n_ref @ prior_up >= cos_max and allowed(n_ref, d_ref):
+        n, d = n_ref, d_ref
+    _, inl = _score(points, n, d, cfg)
+    return n, d, inl, False
 
 
 def body_up(joints: np.ndarray, prior_up: np.ndarray, max_tilt_deg: float) -> np.ndarray:
@@ -222,13 +243,16 @@ def estimate_ground(
     """
     default = CAMERA_UP if prior_up is None else np.asarray(prior_up, float) / np.linalg.norm(prior_up)
     prior = parse_up_axis(up_axis) if up_axis is not None else default
-    feet = foot_support_points(joints, prior)
-    points = feet if object_vertices is None else np.concatenate([feet, lowest_points(object_vertices, prior)], 0)
-    if up_axis is not None:
-        n, degenerate = prior, False
-        d, inl = _best_height(points, n, cfg)
-    else:
-        n, d, inl, degenerate = fit_plane(points, prior, cfg, body_up(joints, prior, cfg.max_tilt_deg))
+    n, degenerate = prior, False
+    for _ in range(2):  # support points are "lowest along up": recompute them along the first fit
+        feet = foot_support_points(joints, n)
+        points = feet if object_vertices is None else np.concatenate(
+            [feet, object_support_points(object_vertices, n, cfg.inlier_threshold / 3)], 0)
+        if up_axis is not None:
+            d, inl = _best_height(points, n, cfg)
+            break
+        n, d, inl, degenerate = fit_plane(points, prior, cfg, body_up(joints, prior, cfg.max_tilt_deg),
+                                          heads=joints[:, 15])
     parts = ["feet" if object_vertices is None else "feet + object support"]
     if up_axis is not None:
         parts.append(f"--up-axis {up_axis}")
