@@ -72,7 +72,13 @@ class SegmentDensities:
 
 @dataclass(frozen=True)
 class CoacdConfig:
-    """Parameters of the CoACD convex decomposition of object meshes (``coacd.run_coacd``)."""
+    """Parameters of the CoACD convex decomposition of object meshes (``coacd.run_coacd``).
+
+    Measured on this project's 2-core machine (one OpenMP thread, other jobs running) for the InterAct
+    meshes: with these defaults largebox 23.6 s (17 hulls), largetable 12.4 s (8), woodchair 43.4 s
+    (32); with preprocess_resolution 20, resolution 500, mcts_iterations 20: 20.0 s (13), 6.2 s (8),
+    21.1 s (44). Each mesh is decomposed once and then read from the hull cache (~0.05 s).
+    """
 
     max_convex_hulls: int = 64
     """Table S.1 "Object max convex hulls" = 64 (CoACD ``max_convex_hull``)."""

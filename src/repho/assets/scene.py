@@ -211,7 +211,10 @@ def scene_from_xml(xml: str, object_vertices: np.ndarray, geo: ObjectGeometry, h
                    where: str = "<scene>") -> Scene:
     """Compile ``xml`` and build the index maps (used by :func:`build_scene`)."""
     model = _compile(xml, where)
-    jnt = lambda name: model.joint(name).id  # noqa: E731
+
+    def jnt(name: str) -> int:
+        return int(model.joint(name).id)
+
     hinge_ids = np.array([[jnt(f"{JOINT_NAMES[j]}_{a}") for a in AXES] for j in range(1, NUM_JOINTS)])
     sensor_adr = {model.sensor(i).name: int(model.sensor_adr[i]) for i in range(model.nsensor)}
     return Scene(
