@@ -81,3 +81,18 @@ def test_optional_sensors_and_bad_offsets():
     assert m.nsensor == 2
     with pytest.raises(RephoError):
         build_humanoid_mjcf(np.zeros((51, 3)), SceneConfig())
+
+
+def test_scaled_skeleton_scales_mass():
+    _, h = _model(SceneConfig())
+    small = build_humanoid_mjcf(0.9 * DEFAULT_SKELETON_OFFSETS, SceneConfig())
+    assert small.mass == pytest.approx(0.9**3 * h.mass, rel=1e-3)  # every geom size scales with the bones
+
+
+def test_rest_pose_overlaps_are_excluded():
+    offsets = DEFAULT_SKELETON_OFFSETS.copy()
+    hips = [JOINT_NAMES.index("L_Hip"), JOINT_NAMES.index("R_Hip")]
+    offsets[hips, 1] *= 0.5  # thighs 7.5 cm apart with ~6 cm radii: they overlap at rest
+    h = build_humanoid_mjcf(offsets, SceneConfig())
+    assert ("L_Hip", "R_Hip") in h.excludes
+    assert build_humanoid_mjcf(offsets, SceneConfig(self_collision=False)).excludes == ()
