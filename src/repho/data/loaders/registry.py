@@ -16,6 +16,7 @@ from repho.errors import RephoError, input_error
 
 LOADER_MODULES = (
     "repho.data.loaders.native",
+    "repho.data.loaders.interact",
 )
 """Modules imported on first use; each calls :func:`register` at import."""
 
@@ -46,6 +47,8 @@ class Loaded:
     """Registered format name."""
     warnings: list[str] = field(default_factory=list)
     """Things the user should know (approximate skeleton, filled frames, ...)."""
+    object_mesh_source: Path | None = None
+    """The mesh file the object mesh was read from, when the loader read one."""
 
 
 @dataclass(frozen=True)
@@ -97,4 +100,17 @@ def load_sequence(path: str | Path, fmt: str | None = None, options: LoadOptions
         if not matches:
             raise input_error(path, None, f"unrecognised input; give --format (one of {', '.join(sorted(known))})")
         spec = matches[0]
-    return spec.load(path, options)
+    loaded = spec.load(path, options)
+    if options.object_mesh is not None and loaded.object_mesh_source != options.object_mesh:
+        loaded = _override_mesh(loaded, options.object_mesh)
+    return loaded
+
+
+def _override_mesh(loaded: Loaded, mesh_path: Path) -> Loaded:
+    """``--object-mesh`` for any format: replace the object mesh (the object's pose is kept)."""
+    from repho.data.mesh import load_mesh
+
+    warnings = list(loaded.warnings)
+    vertices, faces = load_mesh(mesh_path, warnings)
+    seq = loaded.sequence.replace(object_vertices=vertices, object_faces=faces)
+    return Loaded(sequence=seq, format=loaded.format, warnings=warnings, object_mesh_source=mesh_path)
