@@ -136,7 +136,7 @@ class TrackingEnv:
                                      self.cfg.termination.max_body_speed)
         # 5. observations of the new state
         obs = observe(phys, self._futures(), self.cfg.observation)
-        nonfinite = nonfinite | ~torch.isfinite(obs).all(dim=-1) | ~torch.isfinite(reward)
+        nonfinite = nonfinite | ~torch.isfinite(obs.sum(dim=-1) + reward)  # a NaN / Inf anywhere
         end = self.frame == torch.where(self.direction > 0, self.reference.num_frames - 1, 0)
         time_limit = self.episode_step >= self.cfg.termination.max_episode_length
         failed = torch.stack(list(rules.values())).any(dim=0)

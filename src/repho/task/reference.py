@@ -14,17 +14,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 import torch
 import trimesh
+
+from repho.assets.scene import Scene
 
 from repho.data.rotations import matrix_to_quat
 from repho.data.sequence import HOISequence
 from repho.data.skeleton import LEFT_HAND, RIGHT_HAND
 from repho.errors import RephoError
+from repho.sim.state import STATE_SPEC, StateLayout, reference_states
 from repho.task.config import TaskConfig
 from repho.task.observations import RefFrames
-from repho.task.distance_field import DistanceField
+from repho.task.distance_field import DistanceField, build_distance_field
 from repho.task.torch_rotations import quat_to_matrix
 
 HAND_JOINTS: tuple[int, ...] = tuple(LEFT_HAND) + tuple(RIGHT_HAND)
@@ -32,6 +36,11 @@ HAND_JOINTS: tuple[int, ...] = tuple(LEFT_HAND) + tuple(RIGHT_HAND)
 
 NO_CONTACT_POINT = -1
 """Contact-point entry of a hand joint without a paired object point."""
+
+
+_PACKED = ("body_pos", "body_quat", "body_rot", "hinge", "object_pos", "object_quat", "object_rot",
+           "object_linvel", "distance")
+"""Per-frame target fields of a Reference (names shared with :class:`RefFrames`)."""
 
 
 def direction_index(direction: int | np.ndarray | torch.Tensor) -> np.ndarray | torch.Tensor:
@@ -115,6 +124,7 @@ class Reference:
         self.body_rot = quat_to_matrix(self.body_quat)
         self.object_rot = quat_to_matrix(self.object_quat)
         self.distance = self._distance(self.body_pos, self.object_pos, self.object_rot)
+        self._pack()
         t = self.num_frames
         self.contact_points = torch.full((2, t, len(HAND_JOINTS)), NO_CONTACT_POINT, dtype=torch.long, device=self.device)
         states = np.asarray(kinematic_states, dtype=np.float64)
@@ -122,6 +132,19 @@ class Reference:
             raise RephoError(f"reference: kinematic_states: {states.shape[0]} frames, expected {t}")
         self._kinematic_states = states
         self._velocity_columns = velocity_columns
+
+    def _pack(self) -> None:
+        """Store every per-frame field in one (2, T, F) tensor and make the attributes views into it,
+        so :meth:`frames` gathers once per call instead of once per field (a hot path of the env)."""
+        parts = [getattr(self, name) for name in _PACKED]
+        self._packed = torch.cat([p.reshape(2, p.shape[1], -1) for p in parts], dim=-1).contiguous()
+        self._slices = {}
+        start = 0
+        for name, p in zip(_PACKED, parts):
+            width = int(np.prod(p.shape[2:]))
+            self._slices[name] = (start, start + width, p.shape[2:])
+            setattr(self, name, self._packed[..., start : start + width].view(p.shape))
+            start += width
 
     def _tensor(self, a) -> torch.Tensor:
         return torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)
@@ -155,18 +178,10 @@ class Reference:
         """Targets at ``frames (E,)`` (long, clamped) for per-env ``direction (E,)`` (+1 / -1)."""
         d = direction_index(direction.long())
         f = self.clamp(frames.long())
-        return RefFrames(
-            body_pos=self.body_pos[d, f],
-            body_quat=self.body_quat[d, f],
-            body_rot=self.body_rot[d, f],
-            hinge=self.hinge[d, f],
-            object_pos=self.object_pos[d, f],
-            object_quat=self.object_quat[d, f],
-            object_rot=self.object_rot[d, f],
-            object_linvel=self.object_linvel[d, f],
-            distance=self.distance[d, f],
-            contact=self.contact[f],
-        )
+        g = self._packed[d, f]
+        e = g.shape[0]
+        fields = {name: g[:, a:b].reshape((e,) + shape) for name, (a, b, shape) in self._slices.items()}
+        return RefFrames(contact=self.contact[f], **fields)
 
     def reference_points(self, frames: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
         """(E, P, 3) reference object points at ``frames`` (for the S.6 (i) rule)."""
@@ -262,3 +277,56 @@ def forward_targets(seq: HOISequence, hinge: np.ndarray) -> tuple[Targets, np.nd
         object_linvel=finite_difference(seq.object_pos, seq.fps),
     )
     return targets, pos
+
+
+def build_reference(seq: HOISequence, scene: Scene, cfg: TaskConfig, device: str | torch.device = "cpu") -> Reference:
+    """The Reference of ``seq`` in ``scene`` (built from ``seq``): targets, labels, points, field.
+
+    Hinge targets and kinematic reset states come from :func:`repho.sim.state.reference_states`
+    (S.1); body positions / orientations from forward kinematics of the sequence; hand labels from
+    the sequence or, when absent, from its hand joints (:func:`reference_contact`).
+    """
+    layout = StateLayout.from_scene(scene)
+    ref_states = reference_states(seq, layout)
+    targets, joints = forward_targets(seq, ref_states.hinges)
+    contact, notes = reference_contact(seq, joints)
+    points = sample_object_points(seq, cfg.num_object_points, cfg.object_points_seed)
+    field = build_distance_field(seq.object_vertices, seq.object_faces, cfg.distance_field, device)
+    return Reference(seq.fps, targets, contact, points, ref_states.states, layout.qvel, field, device, notes)
+
+
+class StateTargets:
+    """Callable: (n, S) simulator states -> their :class:`Targets` (for B_track updates, Alg. 3).
+
+    Runs MuJoCo's forward kinematics of ``scene`` on one CPU ``MjData`` per state, so the targets
+    are exactly what the simulator reports for that state (body frames = SMPL-H joints).
+    """
+
+    def __init__(self, scene: Scene) -> None:
+        self.scene = scene
+        self.layout = StateLayout.from_scene(scene)
+        self._data = mujoco.MjData(scene.model)
+        self._bodies = np.asarray(scene.joint_body, dtype=np.int64)
+
+    def __call__(self, states: np.ndarray) -> Targets:
+        states = np.asarray(states, dtype=np.float64)
+        n, lay = states.shape[0], self.layout
+        body_pos = np.empty((n, len(self._bodies), 3))
+        body_quat = np.empty((n, len(self._bodies), 4))
+        model, data = self.scene.model, self._data
+        for i in range(n):
+            mujoco.mj_setState(model, data, states[i], STATE_SPEC)
+            mujoco.mj_kinematics(model, data)
+            body_pos[i] = data.xpos[self._bodies]
+            body_quat[i] = data.xquat[self._bodies]
+        qpos, qvel = states[:, lay.qpos], states[:, lay.qvel]
+        o, od = lay.object_qpos, lay.object_dof
+        obj_quat = qpos[:, o + 3 : o + 7]
+        return Targets(
+            body_pos=body_pos,
+            body_quat=body_quat,
+            hinge=qpos[:, lay.hinge_qpos],
+            object_pos=qpos[:, o : o + 3].copy(),
+            object_quat=obj_quat / np.linalg.norm(obj_quat, axis=1, keepdims=True),
+            object_linvel=qvel[:, od : od + 3].copy(),
+        )
