@@ -31,12 +31,15 @@ def contact_points(
         ref_contact: (E, 2) bool reference hand labels.
         radius: metres; farther joints get no contact point.
     """
-    dist = torch.cdist(hand_joints.float(), object_points.float())
-    nearest_d, nearest = dist.min(dim=2)
     half = hand_joints.shape[1] // 2
     hand_ok = (sim_contact.bool() & ref_contact.bool()).repeat_interleave(half, dim=1)
-    keep = hand_ok & (nearest_d <= radius)
-    out = torch.where(keep, nearest, torch.full_like(nearest, NO_CONTACT))
+    out = torch.full(hand_joints.shape[:2], NO_CONTACT, dtype=torch.long, device=hand_joints.device)
+    rows = torch.nonzero(hand_ok.any(dim=1)).flatten()
+    if rows.numel():  # distances only where some hand is in contact (most steps have none)
+        dist = torch.cdist(hand_joints[rows].float(), object_points[rows].float())
+        nearest_d, nearest = dist.min(dim=2)
+        keep = hand_ok[rows] & (nearest_d <= radius)
+        out[rows] = torch.where(keep, nearest, torch.full_like(nearest, NO_CONTACT))
     return out.cpu().numpy().astype(np.int32)
 
 

@@ -1,0 +1,120 @@
+"""``repho recover`` (the RePHO recovery of one sequence) and ``repho demo`` (it on the built-in example)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import typer
+
+from repho.errors import RephoError
+from repho.presets import PRESETS, parse_overrides, resolve
+
+SET_HELP = "Override one config value, KEY=VALUE with a dotted key (e.g. rl.num_envs=32); repeatable."
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``recover`` and ``demo`` to the app."""
+
+    @app.command("recover")
+    def recover_cmd(
+        input_path: Path = typer.Argument(..., metavar="INPUT", help="Input sequence (any supported format)."),
+        out: Path = typer.Option(..., "--out", help="Run folder."),
+        preset: str = typer.Option("cpu", "--preset", help=f"One of {', '.join(PRESETS)}."),
+        epochs: int = typer.Option(None, "--epochs", help="Epochs to train (default: the preset's rl.max_epochs)."),
+        resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its last checkpoint."),
+        init: Path = typer.Option(None, "--init", help="Checkpoint whose policy both directions start from."),
+        no_adaptive: bool = typer.Option(False, "--no-adaptive-sampling", help="Ablation: traverse RSI only."),
+        no_kin_update: bool = typer.Option(False, "--no-kinematic-update", help="Ablation: keep the kinematic input in the buffers and as tracking target."),
+        forward_only: bool = typer.Option(False, "--forward-only", help="Ablation: no backward policy, no dual propagation."),
+        overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
+        budget_minutes: float = typer.Option(None, "--budget-minutes", help="Stop training after about this long."),
+        no_video: bool = typer.Option(False, "--no-video", help="Do not render recover.mp4."),
+    ) -> None:
+        """Recover a physically plausible HOI from a noisy kinematic sequence (RePHO, S.3)."""
+        from repho.data.loaders.registry import LoadOptions, load_sequence
+        from repho.pipeline.recover import recover
+        from repho.pipeline.recovery_problem import build_recovery_problem
+        from repho.pipeline.run_folder import create, reopen
+        from repho.pipeline.train import set_max_epochs
+
+        ablations = {"adaptive_sampling": not no_adaptive, "kinematic_update": not no_kin_update,
+                     "forward_only": forward_only}
+        if resume:
+            if no_adaptive or no_kin_update or forward_only or overrides:
+                raise RephoError(f"{out}: --resume: the run's stored config is used; drop the ablation flags and --set")
+            folder, cfg = reopen(out)
+            if epochs is not None:
+                cfg = set_max_epochs(folder, cfg, epochs)
+        else:
+            cfg = resolve(preset, parse_overrides(overrides))
+            cfg = dataclasses.replace(cfg, recovery=cfg.recovery.replace(**ablations))
+            if epochs is not None:
+                cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=epochs))
+            folder = create(out, cfg, input_path)
+        seq = load_sequence(input_path, None, LoadOptions()).sequence
+        problem = build_recovery_problem(seq, cfg)
+        budget = None if budget_minutes is None else 60.0 * budget_minutes
+        with _Bar(cfg.rl.max_epochs) as bar:
+            summary = recover(problem, folder, cfg, resume=resume, init=init, budget_s=budget,
+                              on_progress=bar.update, render=not no_video)
+        _print_summary(folder.root, summary)
+
+    @app.command("demo")
+    def demo_cmd(
+        out: Path = typer.Option(..., "--out", help="Run folder."),
+        minutes: float = typer.Option(12.0, "--minutes", help="Training budget (the whole demo ends within ~15 minutes on 2 cores)."),
+        noise: str = typer.Option("medium", "--noise", help="Noise level added to the example (low, medium, high)."),
+    ) -> None:
+        """Recover a noisy version of the built-in example with the cpu preset."""
+        from repho.pipeline.demo import run_demo
+
+        with _Bar(None) as bar:
+            summary = run_demo(out, 60.0 * minutes, noise, on_progress=bar.update)
+        _print_summary(Path(summary["run_folder"]), summary)
+
+
+class _Bar:
+    """A tqdm progress bar over epochs; events are printed above it."""
+
+    def __init__(self, total: int | None) -> None:
+        self.total = total
+        self.bar = None
+
+    def __enter__(self) -> _Bar:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.total, unit="epoch", dynamic_ncols=True)
+        return self
+
+    def update(self, progress) -> None:
+        if self.bar.total != progress.max_epochs:
+            self.bar.total = progress.max_epochs
+        self.bar.n = progress.epoch
+        self.bar.set_postfix({f"L_{k}": f"{v:.1f}" for k, v in progress.mean_length.items()}, refresh=False)
+        self.bar.refresh()
+        for event in progress.events:
+            self.bar.write(f"epoch {progress.epoch}: {event}")
+
+    def __exit__(self, *exc) -> bool:
+        self.bar.close()
+        return False
+
+
+def _print_summary(root: Path, summary: dict) -> None:
+    outputs = summary["outputs"]
+    print(f"run folder: {root}")
+    print(f"epochs: {summary['epochs']} ({summary['stopped_by']}), simulated frames: "
+          f"{100 * summary['fraction_simulated']:.1f} %")
+    for seg in summary["segments"]:
+        kind = "simulated" if seg["simulated"] else "fallback "
+        print(f"  {kind} {seg['start']:4d}-{seg['end']:4d}  ended by {seg['ended_by']}")
+    if "video" in outputs:
+        print(f"video:    {outputs['video']}")
+    else:
+        print("video:    not rendered (no renderer in this build, or --no-video)")
+    if "metrics" in outputs:
+        print(f"metrics:  {outputs['metrics']}")
+    print(f"segments: {outputs['segments']}")
+    print(f"plots:    {outputs['heatmap']}")
+    print(f"tensorboard --logdir {Path(root) / 'tb'}")

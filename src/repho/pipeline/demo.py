@@ -1,0 +1,49 @@
+"""``repho demo``: the recovery on a noisy version of the built-in example, cpu preset, in minutes.
+
+The example (``repho.data.example``) is a clean walk-squat-lift-carry-put-down of a box; the noise
+model (``repho.eval.noise``) turns it into the kind of input a monocular tracker gives. The run
+trains until the time budget, then writes the result, the metrics against the clean example
+(``metrics.json``: the clean motion is known here, so it serves as ground truth) and the plots.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from repho.data.example import generate_example
+from repho.data.sequence import save
+from repho.eval.noise import add_noise
+from repho.pipeline.evaluate import evaluate_path, summary
+from repho.pipeline.recover import RecoverProgress, recover
+from repho.pipeline.recovery_problem import build_recovery_problem
+from repho.pipeline.run_folder import create
+from repho.presets import resolve
+from repho.utils.atomic import write_text_atomic
+
+DEMO_EPOCHS = 10_000
+"""Upper bound on epochs; the time budget ends the demo first."""
+DEMO_NUM_ENVS = 32
+"""Envs per direction: on 2 contended cores an epoch of 2 x 32 envs x 32 steps takes tens of
+seconds, so more envs would leave too few epochs for the buffers to change in 12 minutes."""
+
+
+def run_demo(out: Path, budget_s: float, noise: str,
+             on_progress: Callable[[RecoverProgress], None] | None = None) -> dict[str, Any]:
+    """Write the clean and noisy example into ``out``, recover the noisy one, evaluate; return the summary."""
+    out = Path(out)
+    clean = generate_example()
+    noisy = add_noise(clean, noise, seed=0)
+    save(clean, out / "example_clean.npz")
+    save(noisy, out / "example_noisy.npz")
+    cfg = resolve("cpu", {"rl.num_envs": DEMO_NUM_ENVS, "rl.minibatch_size": DEMO_NUM_ENVS * 32 // 2})
+    cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=DEMO_EPOCHS))
+    folder = create(out / "run", cfg, out / "example_noisy.npz")
+    result = recover(build_recovery_problem(noisy, cfg), folder, cfg, budget_s=budget_s, on_progress=on_progress)
+    metrics = summary(evaluate_path(folder.root, gt=out / "example_clean.npz"))
+    write_text_atomic(folder.root / "metrics.json", json.dumps(metrics, indent=2, default=str) + "\n")
+    result["outputs"]["metrics"] = str(folder.root / "metrics.json")
+    return result

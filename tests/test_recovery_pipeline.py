@@ -1,0 +1,76 @@
+"""End to end on MuJoCo: a tiny sequence, tiny networks, few envs; every output file; resume; CLI."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from task_kinematic_backend import standing_sequence
+
+from repho.data.sequence import load
+from repho.pipeline.recover import recover
+from repho.pipeline.recovery_problem import build_recovery_problem
+from repho.pipeline.run_folder import create, reopen
+from repho.pipeline.run_result import read_run_result
+from repho.presets import resolve
+
+OVERRIDES = {
+    "rl.num_envs": 4, "rl.horizon": 6, "rl.minibatch_size": 12, "rl.mini_epochs": 1, "rl.actor_hidden": [16],
+    "rl.critic_hidden": [16], "rl.max_epochs": 3, "rl.checkpoint_every": 2, "recovery.traverse_rsi_epochs": 1,
+    "recovery.l_valid_1": 2, "recovery.l_valid_2": 4, "recovery.m": 1, "recovery.n1": 2, "recovery.n2": 3,
+    "recovery.cross_period": 2, "recovery.track_period": 2,
+}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("recover")
+    seq = standing_sequence(12)
+    cfg = resolve("cpu", OVERRIDES)
+    folder = create(root / "run", cfg, root / "in.npz")
+    problem = build_recovery_problem(seq, cfg)
+    summary = recover(problem, folder, cfg, render=False)
+    return folder, cfg, problem, summary
+
+
+def test_writes_every_output(run):
+    folder, cfg, problem, summary = run
+    root = folder.root
+    for name in ("result.npz", "result_frames.npz", "input.npz", "segments.json", "buffers.npz", "buffers_L.png",
+                 "result.json", "checkpoints/last.pt", "checkpoints/epoch_00002.pt",
+                 "intermediate/epoch_00002/segments.json", "intermediate/epoch_00002/result.npz"):
+        assert (root / name).is_file(), name
+    assert any((root / "tb").iterdir())
+    assert summary["epochs"] == 3 and summary["stopped_by"] == "max_epochs"
+    res = read_run_result(root)
+    assert res.output.num_frames == 12 and res.simulated.shape == (12,)
+    seg = json.loads((root / "segments.json").read_text())
+    assert seg["segments"][0]["start"] == 0 and seg["segments"][-1]["end"] == 11
+    assert seg["failure_reference"] == "kinematic input"
+    with np.load(root / "buffers.npz") as b:
+        assert b["forward/self/length"].shape == (12, 3) and b["backward/self/writer"].shape == (12, 3)
+        assert b["forward/self/length"].max() > 0
+    # frames the simulation did not produce are the input exactly
+    inp = load(root / "input.npz")
+    np.testing.assert_array_equal(res.output.root_pos[~res.simulated], inp.root_pos[~res.simulated])
+
+
+def test_resume_continues_from_the_checkpoint(run):
+    folder, cfg, problem, summary = run
+    folder2, cfg2 = reopen(folder.root)
+    cfg2 = dataclasses.replace(cfg2, rl=dataclasses.replace(cfg2.rl, max_epochs=4))
+    s2 = recover(problem, folder2, cfg2, resume=True, render=False)
+    assert s2["epochs"] == 4
+
+
+def test_cli_registers_recover_and_demo():
+    from typer.testing import CliRunner
+
+    from repho.cli.main import build_app
+
+    app = build_app()
+    out = CliRunner().invoke(app, ["recover", "--help"])
+    assert out.exit_code == 0 and "--no-adaptive-sampling" in out.output and "--forward-only" in out.output
+    assert CliRunner().invoke(app, ["demo", "--help"]).exit_code == 0
