@@ -67,20 +67,25 @@ STAND = np.array([np.pi, 0.0, 0.0])
 
 
 def standing_params(t: int, tilt_deg: float = 0.0):
-    """Poses (T,156), betas (T,10), trans (T,3) of a person standing 3 m in front of the camera,
-    walking sideways; the camera optionally pitched by ``tilt_deg`` (rotation about camera x)."""
+    """Poses (T,156), betas (T,10), trans (T,3) of a person standing ~3 m in front of the camera,
+    walking diagonally; the camera optionally pitched by ``tilt_deg`` (rotation about camera x).
+    The floor is at camera y = 1.037 before the pitch (pelvis y 0.1 + 0.937 to the toes)."""
     from scipy.spatial.transform import Rotation
 
     cam = Rotation.from_euler("x", tilt_deg, degrees=True)
     poses = np.zeros((t, 156))
     poses[:, :3] = (cam * Rotation.from_rotvec(STAND)).as_rotvec()
-    trans = np.stack([np.linspace(-0.5, 0.5, t), np.full(t, 0.3), np.full(t, 3.0)], 1)
+    trans = np.stack([np.linspace(-0.5, 0.5, t), np.full(t, 0.3), np.linspace(2.5, 3.5, t)], 1)
     trans = cam.apply(trans)
     return poses, np.zeros((t, 10)), trans, cam
 
 
-def object_track(t: int, cam, hand_pos=None):
-    """Object rotation (T,3,3) and translation (T,3): resting on the floor beside the person."""
+FLOOR_Y = 1.037
+"""Camera y of the floor (before the pitch) in :func:`standing_params`."""
+
+
+def object_track(t: int, cam):
+    """Object rotation (T,3,3) and translation (T,3): a 0.3 m high box resting on the floor."""
     from scipy.spatial.transform import Rotation
 
     rot = np.tile(cam.as_matrix(), (t, 1, 1))

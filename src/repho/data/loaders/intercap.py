@@ -1,0 +1,143 @@
+"""InterCap fits ``Res/<sub>/<obj>/Seg_<k>/res.pkl`` or ``Res_tuned/.../res_tuned.pkl`` (format from
+the StackFLOW loader ``stackflow/datasets/intercap_metadata.py``; the official repository is empty, so
+key names are read tolerantly).
+
+``res.pkl`` is a per-frame list of dicts with SMPL-X parameters (``global_orient`` 3, ``body_pose``
+63, ``left_hand_pose`` / ``right_hand_pose`` 45 axis-angle or 12 PCA components, ``betas``,
+``transl``; ``jaw_pose``, ``leye_pose``, ``reye_pose``, ``expression`` ignored) plus ``ob_pose``
+(axis-angle) and ``ob_trans``; object vertices = ``centred_template @ R(ob_pose)^T + ob_trans``
+(as StackFLOW applies it). Templates ``objs/<ZZ>.ply`` (centred on their vertex mean), about 30 fps
+(unverified). Subject genders: StackFLOW's table (01, 02, 04, 05, 09, 10 male).
+
+SMPL-X -> SMPL-H joint set: joints 0-21 are the same; SMPL-X's jaw and eyes (22-24) and the face
+expression are dropped; SMPL-X hand joints 25-54 become SMPL-H 22-51 (same finger order). PCA hand
+poses cannot be decoded without the SMPL-X model and are dropped (flat hands, warned). SMPL-X
+``betas`` are applied to the SMPL-H model (a different shape space: bone lengths approximate, warned).
+The fits are in InterCap's capture frame; camera k0 sees it through
+``Data/calibration_third/Color.json`` (``R`` rotation vector, ``T``: ``p_cam = R p + T``). When that
+file is found above the input, the ground fit uses that camera's -y as the prior up direction
+(otherwise the capture frame's -y; give ``--up-axis`` if the fit fails).
+
+The BEHAVE-style repackaging (``ICapS0x_subYY_objZZ_Seg_k`` sequence folders with SMPL-H fits, camera
+k0) that VisTracker and InterTrack use is read by the ``behave`` loader.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from repho.data.loaders.object_template import INTERCAP_OBJECTS, SEARCH_LEVELS, find_template
+from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, register
+from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
+from repho.data.loaders.vistracker import read_pickle
+from repho.data.rotations import axis_angle_to_matrix
+from repho.errors import input_error
+
+FPS = 30.0
+"""InterCap Kinect frame rate (unverified; about 30 fps)."""
+
+MALE_SUBJECTS = ("01", "02", "04", "05", "09", "10")
+"""InterCap subjects who are male; 03, 06, 07, 08 are female (StackFLOW ``SUBID_GENDER``)."""
+
+CALIBRATION = Path("Data") / "calibration_third" / "Color.json"
+"""Extrinsics of InterCap camera k0 relative to the capture frame."""
+
+
+def intercap_gender(text: str) -> str | None:
+    """Gender from a path or sequence name holding ``sub<NN>`` or ``/<NN>/`` subject ids."""
+    m = re.search(r"sub(\d{1,2})", text, flags=re.IGNORECASE)
+    if not m:
+        return None
+    sid = f"{int(m.group(1)):02d}"
+    return "male" if sid in MALE_SUBJECTS else "female"
+
+
+def _vec(frame: dict, key: str, n: int | tuple[int, ...], where: str) -> np.ndarray:
+    if key not in frame:
+        raise input_error(where, key, "missing")
+    try:
+        v = np.asarray(frame[key].detach().cpu().numpy() if hasattr(frame[key], "detach") else frame[key],
+                       dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise input_error(where, key, "is not numeric") from None
+    sizes = (n,) if isinstance(n, int) else n
+    if v.size not in sizes:
+        raise input_error(where, key, f"has {v.size} values, expected {' or '.join(map(str, sizes))}")
+    return v
+
+
+def camera_prior_up(path: Path) -> tuple[np.ndarray | None, str | None]:
+    """Prior up direction in the capture frame from camera k0's calibration (its -y), if found."""
+    import json
+
+    for base in list(path.parents)[:SEARCH_LEVELS + 1]:
+        f = base / CALIBRATION
+        if f.is_file():
+            try:
+                cal = json.loads(f.read_text())
+                r = axis_angle_to_matrix(np.asarray(cal["R"], dtype=np.float64).reshape(3))
+            except (json.JSONDecodeError, KeyError, TypeError, ValueError):
+                raise input_error(f, "R", "expected a JSON object with a rotation vector R (3,)") from None
+            return r.T @ np.array([0.0, -1.0, 0.0]), str(f)
+    return None, None
+
+
+def load_intercap(path: Path, options: LoadOptions) -> Loaded:
+    """Read an InterCap ``res.pkl``."""
+    if not path.is_file():
+        raise input_error(path, None, "expected an InterCap res.pkl file")
+    data = read_pickle(path)
+    if not isinstance(data, (list, tuple)) or len(data) < 2:
+        raise input_error(path, None, "expected a list of at least 2 per-frame dicts")
+    t = len(data)
+    poses, betas, trans = np.zeros((t, 156)), np.zeros((t, 10)), np.zeros((t, 3))
+    rot, otr = np.zeros((t, 3, 3)), np.zeros((t, 3))
+    pca_hands = False
+    for i, fr in enumerate(data):
+        where = f"{path}: frame {i}"
+        if not isinstance(fr, dict):
+            raise input_error(where, None, f"is a {type(fr).__name__}, expected a dict")
+        poses[i, 0:3] = _vec(fr, "global_orient", 3, where)
+        poses[i, 3:66] = _vec(fr, "body_pose", (63, 69), where)[:63]
+        for side, sl in (("left_hand_pose", slice(66, 111)), ("right_hand_pose", slice(111, 156))):
+            if side in fr:
+                h = _vec(fr, side, (45, 6, 12, 24), where)
+                if h.size == 45:
+                    poses[i, sl] = h
+                else:
+                    pca_hands = True
+        b = _vec(fr, "betas", (10, 11, 16, 20, 300), where)
+        betas[i] = b[:10]
+        trans[i] = _vec(fr, "transl", 3, where)
+        rot[i] = axis_angle_to_matrix(_vec(fr, "ob_pose", 3, where))
+        otr[i] = _vec(fr, "ob_trans", 3, where)
+    warnings = ["InterCap SMPL-X mapped to SMPL-H: jaw, eye and expression parameters dropped; SMPL-X "
+                "betas used with the SMPL-H model (bone lengths approximate)"]
+    if pca_hands:
+        warnings.append("hand poses are PCA components (needs the SMPL-X model): hands set flat")
+    parts = path.parts
+    obj_id = parts[-3] if len(parts) >= 3 and parts[-3] in INTERCAP_OBJECTS else None
+    if obj_id is None and options.object_mesh is None:
+        raise input_error(path, None, "cannot tell the object (expected Res/<sub>/<01..10>/Seg_<k>/res.pkl); "
+                                      "give --object-mesh FILE")
+    name = INTERCAP_OBJECTS[obj_id] if obj_id else Path(options.object_mesh).stem
+    gender = None
+    if len(parts) >= 4 and re.fullmatch(r"\d{1,2}", parts[-4]):
+        gender = "male" if f"{int(parts[-4]):02d}" in MALE_SUBJECTS else "female"
+    up, cal = camera_prior_up(path)
+    if cal is not None:
+        warnings.append(f"prior up direction from camera k0 ({cal})")
+    human = HumanTrack(poses=poses, betas=betas, trans=trans, gender=gender)
+    obj = ObjectTrack(name=name, rot=rot, pos=otr, template_path=find_template(name, path))
+    return build_loaded(path, "intercap", human, obj, np.ones(t, dtype=bool), FPS, options, warnings, prior_up=up)
+
+
+def _detect(path: Path) -> bool:
+    return path.is_file() and path.name in ("res.pkl", "res_tuned.pkl")
+
+
+register(FormatSpec("intercap", "InterCap fits Res/<sub>/<obj>/Seg_<k>/res.pkl or res_tuned.pkl (SMPL-X -> SMPL-H)",
+                    _detect, load_intercap))
