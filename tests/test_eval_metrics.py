@@ -121,8 +121,9 @@ def test_ground_penetration_and_foot_skating():
     assert np.allclose(plausibility.ground_penetration(pts), [0.03, 0.0])
     feet = np.zeros((3, 2, 3))
     feet[:, 0, 0] = [0.0, 0.01, 0.03]  # foot 0 on the ground, slides 1 cm then 2 cm
-    feet[:, 1] = [[0, 0, 0.2], [0.5, 0, 0.2], [1.0, 0, 0.2]]  # foot 1 in the air: ignored
-    assert np.allclose(plausibility.foot_skating(feet, 0.05), [0.01, 0.02])
+    feet[:, 1, 0] = [0.0, 0.5, 1.0]  # foot 1 in the air: ignored
+    height = np.array([[0.0, 0.2], [0.01, 0.2], [0.0, 0.2]])
+    assert np.allclose(plausibility.foot_skating(feet, height, 0.02), [0.01, 0.02])
 
 
 def test_object_floating_and_contact_scores():
@@ -135,3 +136,11 @@ def test_object_floating_and_contact_scores():
     assert plausibility.precision_recall(np.zeros(3, bool), np.zeros(3, bool)) == (None, None)
     hands = [np.array([[0.005, 0.3], [0.2, 0.3]]), np.array([[-0.01, 0.3], [0.02, 0.3]])]
     assert plausibility.hand_contact_from_distance(hands, 0.01).tolist() == [[True, True], [False, False]]
+
+
+def test_far_points_skip_the_search_and_count_as_outside():
+    samples = _box_samples()
+    pts = np.array([[[0.0, 0.0, 0.18], [0.0, 0.0, 0.23], [3.0, 0.0, 0.0]]])
+    d = plausibility.signed_distance(pts, samples, far=0.05)
+    assert d[0, 0] == pytest.approx(-0.02, abs=1e-3) and d[0, 1] == pytest.approx(0.03, abs=1e-3)
+    assert d[0, 2] == np.inf

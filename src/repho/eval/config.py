@@ -67,11 +67,14 @@ class MetricConfig:
     contact_distance: float
     """A hand is in contact when its surface comes within this distance (m) of the object (1 cm, FORMATS.md)."""
     ground_contact_height: float
-    """A foot joint is in ground contact when its height (m) is below this (foot skating)."""
+    """A foot (ankle or toe body) is in ground contact when its lowest surface point is below this (m)."""
     support_distance: float
     """The object is supported when any human surface point is within this distance (m) of it."""
     float_height: float
     """The object floats when unsupported and its lowest point is higher than this (m) above ground."""
+    near_object: float
+    """Human samples farther than this (m) outside the object's bounding box skip the signed-distance
+    search (they are counted as far outside; must exceed contact_distance and support_distance)."""
     seed: int
     """Seed of the surface sampling (metrics are deterministic)."""
 
@@ -82,9 +85,10 @@ METRICS = MetricConfig(
     align_samples=500,
     failure_object_points=512,
     contact_distance=0.01,
-    ground_contact_height=0.05,
+    ground_contact_height=0.02,
     support_distance=0.02,
     float_height=0.02,
+    near_object=0.05,
     seed=0,
 )
 """The metric settings used by ``repho evaluate`` and ``repho benchmark``."""

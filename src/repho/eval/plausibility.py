@@ -13,13 +13,25 @@ from scipy.spatial import cKDTree
 from repho.eval.surface import MeshSamples
 
 
-def signed_distance(points_obj: np.ndarray, samples: MeshSamples, tree: cKDTree | None = None) -> np.ndarray:
-    """(..., N) signed distance of points (..., N, 3) in the object frame; negative = inside."""
+def signed_distance(points_obj: np.ndarray, samples: MeshSamples, tree: cKDTree | None = None,
+                    far: float | None = None) -> np.ndarray:
+    """(..., N) signed distance of points (..., N, 3) in the object frame; negative = inside.
+
+    With ``far`` (m), points outside the samples' bounding box grown by ``far`` are not searched
+    and get ``+inf`` (they are farther than ``far`` from the object), which keeps the KD-tree
+    queries to the points near the object.
+    """
     tree = cKDTree(samples.points) if tree is None else tree
     flat = points_obj.reshape(-1, 3)
-    _, idx = tree.query(flat)
-    d = np.einsum("ni,ni->n", flat - samples.points[idx], samples.normals[idx])
-    return d.reshape(points_obj.shape[:-1])
+    out = np.full(flat.shape[0], np.inf)
+    near = np.ones(flat.shape[0], dtype=bool)
+    if far is not None:
+        lo, hi = samples.points.min(axis=0) - far, samples.points.max(axis=0) + far
+        near = np.all((flat >= lo) & (flat <= hi), axis=1)
+    q = flat[near]
+    _, idx = tree.query(q)
+    out[near] = np.einsum("ni,ni->n", q - samples.points[idx], samples.normals[idx])
+    return out.reshape(points_obj.shape[:-1])
 
 
 def to_object_frame(points_world: np.ndarray, obj_pos: np.ndarray, obj_rot: np.ndarray) -> np.ndarray:
@@ -37,14 +49,15 @@ def ground_penetration(points_world: np.ndarray) -> np.ndarray:
     return np.maximum(0.0, -points_world[..., 2].min(axis=-1))
 
 
-def foot_skating(foot_pos: np.ndarray, contact_height: float) -> np.ndarray:
+def foot_skating(foot_pos: np.ndarray, foot_height: np.ndarray, contact_height: float) -> np.ndarray:
     """(K,) horizontal slide per frame of feet in ground contact.
 
-    ``foot_pos`` (T, F, 3) foot joint positions; a foot is in contact over frames t -> t+1 when its
-    height is below ``contact_height`` at both; the result is the xy displacement of every such
+    ``foot_pos`` (T, F, 3) foot joint positions, ``foot_height`` (T, F) the lowest point of each
+    foot's surface; a foot is in contact over frames t -> t+1 when that height is below
+    ``contact_height`` at both. The result is the xy displacement of the foot joint for every such
     (foot, frame pair), in input units per frame.
     """
-    low = foot_pos[..., 2] < contact_height
+    low = foot_height < contact_height
     both = low[1:] & low[:-1]
     step = np.linalg.norm(foot_pos[1:, :, :2] - foot_pos[:-1, :, :2], axis=-1)
     return step[both]

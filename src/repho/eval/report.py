@@ -109,7 +109,7 @@ def evaluate_sequence(
 
     obj_tree = cKDTree(obj.points)
     signed = plausibility.signed_distance(
-        plausibility.to_object_frame(pred_h, pred.object_pos, pred.object_rot), obj, obj_tree)
+        plausibility.to_object_frame(pred_h, pred.object_pos, pred.object_rot), obj, obj_tree, cfg.near_object)
     hands = [signed[:, surface.hand == k] for k in (1, 2)]
     geometric = plausibility.hand_contact_from_distance(hands, cfg.contact_distance)
     if hand_contact is not None:
@@ -161,6 +161,7 @@ def evaluate_sequence(
             curves[key] = curve
         metrics["accel_err_ms2"] = _mean(accuracy.acceleration_error(pred_pos, gt_pos, pred.fps, frames))
 
+    foot_height = np.stack([pred_h[:, surface.body == j, 2].min(axis=1) for j in FEET], axis=1)
     pen = plausibility.penetration_depth(signed)
     ground = plausibility.ground_penetration(pred_h)
     obj_world = pred.object_vertices_world()
@@ -175,7 +176,8 @@ def evaluate_sequence(
         "ground_penetration_mean_cm": _mean(ground, CM),
         "ground_penetration_max_cm": _max(ground, CM),
         "object_ground_penetration_max_cm": _max(plausibility.ground_penetration(obj_world), CM),
-        "foot_skating_cm": _mean(plausibility.foot_skating(pred_pos[:, list(FEET)], cfg.ground_contact_height), CM),
+        "foot_skating_cm": _mean(plausibility.foot_skating(pred_pos[:, list(FEET)], foot_height,
+                                                           cfg.ground_contact_height), CM),
         "object_floating_pct": 100.0 * float(floating.mean()),
         "contact_precision": precision,
         "contact_recall": recall,
