@@ -113,6 +113,7 @@ def _write_hulls(folder: Path, hulls: list[trimesh.Trimesh]) -> tuple[Path, ...]
     """Write hull STLs into ``folder`` atomically (a temporary folder renamed into place)."""
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    tmp.chmod(0o755)  # mkdtemp makes it private; the cache is ordinary user data
     try:
         for i, hull in enumerate(hulls):
             hull.export(tmp / f"hull_{i:03d}.stl")
