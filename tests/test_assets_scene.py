@@ -156,7 +156,8 @@ def test_primitive_scene_exports_without_meshes(box_scene, tmp_path):
 @pytest.mark.skipif(not SHARED.exists(), reason="../shared/data is absent")
 def test_largebox_scene_from_shared_mesh():
     mesh = trimesh.load(SHARED / "interact" / "objects" / "largebox" / "largebox.obj", process=False, force="mesh")
-    cfg = dataclasses.replace(SceneConfig(), coacd=FAST_COACD)
+    coarse = CoacdConfig(threshold=0.1, preprocess_resolution=15, resolution=300, mcts_iterations=10)  # ~2 s
+    cfg = dataclasses.replace(SceneConfig(), coacd=coarse)
     scene = build_scene(_seq(mesh, name="largebox", z=0.25), cfg)
     assert scene.object_geometry.kind == "hulls" and len(scene.object_geometry.hull_files) <= 64
     assert 1.0 < scene.object_mass < 60.0
