@@ -12,6 +12,7 @@ from repho.cli.commands_eval import _paths
 from repho.data.sequence import load, save
 from repho.errors import RephoError
 from repho.eval.config import METRICS
+from repho.pipeline.batch import batch
 from repho.pipeline.benchmark import BenchmarkPlan, benchmark, clip_names, plan_jobs, prepare_inputs
 from repho.pipeline.jobs import METRICS_JSON, Resources, run_job
 from repho.pipeline.methods import check_methods
@@ -48,14 +49,25 @@ def test_inputs_and_jobs_are_resumable(tmp_path):
     assert first["sr_f"] == 100.0 and first["mpjpe_world_cm"] > 0
 
 
-def test_benchmark_on_local_ray(tmp_path):
+def test_benchmark_and_batch_on_one_local_ray(tmp_path):
+    import ray
+
     save(box_sequence(num_frames=20), tmp_path / "clip.npz")
     plan = _plan(tmp_path, [tmp_path / "clip.npz"])
     resources = Resources(cpus_per_job=1, gpus_per_job=0, address=None, local_cpus=1)
-    table = benchmark(plan, resources, SMALL)
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        table = benchmark(plan, resources, SMALL)
+        summary = batch((tmp_path / "clip.npz",), tmp_path / "batch", ("kinematic",), 0.05, None, "cpu",
+                        resources, SMALL)
+    finally:
+        ray.shutdown()
     out = plan.out
     assert table["methods"]["kinematic"]["sr_b"] == 100.0
     assert json.loads((out / "table.json").read_text())["methods"]["kinematic"]["sequences"] == 1
     assert "| kinematic | 100.0 | 100.0 |" in (out / "table.md").read_text()
     for png in ("methods.png", "clip_errors.png", "clip_contacts.png"):
         assert (out / "plots" / png).stat().st_size > 1000
+    row = summary["methods"]["kinematic"]
+    assert row["sr_f"] == 100.0 and row["human_cd_cm"] is None  # no ground truth in a batch
+    assert (tmp_path / "batch" / "runs" / "kinematic" / "clip" / "metrics.json").is_file()

@@ -61,16 +61,19 @@ def plot_method_bars(rows: dict[str, dict[str, float | None]], path: Path) -> Pa
 
 
 def plot_error_curves(curves: dict[str, dict[str, np.ndarray]], fps: float, title: str, path: Path) -> Path:
-    """Per-frame curves (``curves``: method -> curve dict of ``SequenceEvaluation``); NaN gaps are failures."""
+    """Per-frame curves (``curves``: method -> curve dict of ``SequenceEvaluation``); NaN gaps are
+    failures. Curves no method has (e.g. the 3D errors without ground truth) are left out."""
     plt = _pyplot()
-    fig, axes = plt.subplots(len(CURVE_KEYS), 1, figsize=(9, 2.4 * len(CURVE_KEYS)), sharex=True)
-    for ax, (key, label) in zip(axes, CURVE_KEYS):
+    keys = [(k, label) for k, label in CURVE_KEYS if any(k in c for c in curves.values())]
+    fig, axes = plt.subplots(max(1, len(keys)), 1, figsize=(9, 2.4 * max(1, len(keys))), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for ax, (key, label) in zip(axes, keys):
         for method, c in curves.items():
             if key in c:
                 ax.plot(np.arange(c[key].shape[0]) / fps, c[key], label=method, lw=1)
         ax.set_ylabel(label, fontsize=8)
+        ax.legend(fontsize=8)
     axes[0].set_title(title)
-    axes[0].legend(fontsize=8)
     axes[-1].set_xlabel("time (s)")
     fig.tight_layout()
     path = _save(fig, path)
