@@ -60,6 +60,15 @@ def test_repho_fk_of_converted_pose_equals_smplx_joints(models):
     assert np.abs(got - want).max() < 1e-4
 
 
+def test_vertex_subset_lbs_equals_smplx_vertices(models):
+    model = bm.load_body_model("male", models)
+    rng = np.random.default_rng(2)
+    poses, trans, betas = rng.normal(0, 0.3, (4, 156)), rng.normal(0, 1, (4, 3)), rng.normal(0, 1, 10)
+    ids = np.array([0, 17, 2500, 6889])
+    full = model.vertices(poses, betas, trans)
+    assert np.abs(model.vertices_subset(ids, poses, betas, trans) - full[:, ids]).max() < 1e-5
+
+
 def test_hand_vertices_are_the_skinning_argmax_sets():
     w = np.zeros((5, 52))
     w[0, 20] = w[1, 30] = w[2, 21] = w[3, 51] = w[4, 3] = 1.0

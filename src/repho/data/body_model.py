@@ -112,6 +112,36 @@ class BodyModel:
                 out.append(res.vertices.numpy().astype(np.float64))
         return np.concatenate(out, 0)
 
+    def vertices_subset(self, ids: np.ndarray, poses: np.ndarray, betas: np.ndarray, trans: np.ndarray,
+                        chunk: int = 256) -> np.ndarray:
+        """(T, len(ids), 3) posed vertices ``ids`` only: smplx's LBS (shape and pose blend shapes,
+        rigid joint transforms, skinning) evaluated on a subset of vertices, much cheaper than
+        :meth:`vertices` when only the hands are needed."""
+        import torch
+        from smplx.lbs import batch_rigid_transform, batch_rodrigues
+
+        lay = self.layer
+        ids_t = torch.as_tensor(np.asarray(ids, dtype=np.int64))
+        b = torch.as_tensor(_betas10(betas), dtype=torch.float32)
+        with torch.no_grad():
+            v_shaped = lay.v_template + torch.einsum("l,vcl->vc", b, lay.shapedirs)
+            joints = lay.J_regressor @ v_shaped
+            cols = (ids_t[:, None] * 3 + torch.arange(3)).reshape(-1)
+            posedirs = lay.posedirs[:, cols]
+            weights = lay.lbs_weights[ids_t]
+            out = []
+            for s in range(0, poses.shape[0], chunk):
+                p = torch.as_tensor(poses[s:s + chunk], dtype=torch.float32) + lay.pose_mean
+                n = p.shape[0]
+                rot = batch_rodrigues(p.reshape(-1, 3)).reshape(n, -1, 3, 3)
+                feat = (rot[:, 1:] - torch.eye(3)).reshape(n, -1)
+                v_posed = v_shaped[ids_t] + (feat @ posedirs).reshape(n, -1, 3)
+                _, a = batch_rigid_transform(rot, joints.expand(n, -1, -1), lay.parents)
+                tr = torch.einsum("vj,njab->nvab", weights, a)
+                v = torch.einsum("nvab,nvb->nva", tr[..., :3, :3], v_posed) + tr[..., :3, 3]
+                out.append((v + torch.as_tensor(trans[s:s + chunk], dtype=torch.float32)[:, None]).numpy())
+        return np.concatenate(out, 0).astype(np.float64)
+
     def hand_vertex_ids(self) -> tuple[np.ndarray, np.ndarray]:
         """Left and right hand vertex indices: skinning-weight argmax on joints 20, 22-36 / 21, 37-51 (S.2)."""
         return hand_vertices_from_weights(self.weights)

@@ -8,7 +8,7 @@ invalid in the sequence (``HOISequence.valid``) so evaluation can leave them out
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from repho.errors import RephoError
 
@@ -35,17 +35,34 @@ def fill_positions(x: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return x[prev] * (1 - w.reshape(shape)) + x[nxt] * w.reshape(shape)
 
 
+def slerp_matrices(r0: np.ndarray, r1: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) x2, (N,) weights -> (N, 3, 3) spherical interpolation (shortest arc)."""
+    q0 = Rotation.from_matrix(r0).as_quat()
+    q1 = Rotation.from_matrix(r1).as_quat()
+    dot = np.sum(q0 * q1, axis=1)
+    q1 = np.where(dot[:, None] < 0, -q1, q1)
+    dot = np.clip(np.abs(dot), -1.0, 1.0)
+    theta = np.arccos(dot)
+    small = theta < 1e-6
+    sin = np.where(small, 1.0, np.sin(theta))
+    a = np.where(small, 1.0 - w, np.sin((1.0 - w) * theta) / sin)
+    b = np.where(small, w, np.sin(w * theta) / sin)
+    q = a[:, None] * q0 + b[:, None] * q1
+    return Rotation.from_quat(q / np.linalg.norm(q, axis=1, keepdims=True)).as_matrix()
+
+
 def fill_rotations(r: np.ndarray, valid: np.ndarray) -> np.ndarray:
     """(T, ..., 3, 3) rotation matrices -> copy with invalid frames slerped."""
     prev, nxt, w = _neighbours(valid)
-    lead = r.shape[1:-2]
     flat = r.reshape(r.shape[0], -1, 3, 3)
     out = flat.copy()
-    for t in np.flatnonzero(~valid):
-        for k in range(flat.shape[1]):
-            pair = Rotation.from_matrix(np.stack([flat[prev[t], k], flat[nxt[t], k]]))
-            out[t, k] = Slerp([0.0, 1.0], pair)([w[t]]).as_matrix()[0]
-    return out.reshape((r.shape[0],) + lead + (3, 3))
+    bad = np.flatnonzero(~valid)
+    if bad.size:
+        k = flat.shape[1]
+        r0 = flat[prev[bad]].reshape(-1, 3, 3)
+        r1 = flat[nxt[bad]].reshape(-1, 3, 3)
+        out[bad] = slerp_matrices(r0, r1, np.repeat(w[bad], k)).reshape(bad.size, k, 3, 3)
+    return out.reshape(r.shape)
 
 
 def fill_axis_angles(aa: np.ndarray, valid: np.ndarray) -> np.ndarray:

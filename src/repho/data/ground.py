@@ -128,15 +128,17 @@ def _score(points: np.ndarray, n: np.ndarray, d: float, cfg: GroundConfig) -> tu
 
 
 def _best_height(points: np.ndarray, n: np.ndarray, cfg: GroundConfig) -> tuple[float, np.ndarray]:
-    """1-D search: the plane offset along fixed ``n`` with the best score (candidates = point heights)."""
+    """1-D search: the plane offset along fixed ``n`` with the best score (candidates = point heights,
+    scored for all at once on the sorted heights)."""
     h = points @ n
-    best = (-np.inf, 0.0, None)
-    for d in np.unique(np.round(h, 4)):
-        s, inl = _score(points, n, d, cfg)
-        if s > best[0]:
-            best = (s, d, inl)
-    inl = best[2]
-    return float(np.median(h[inl])), inl
+    hs = np.sort(h)
+    cand = np.unique(np.round(h, 4))
+    thr = cfg.inlier_threshold
+    inl = np.searchsorted(hs, cand + thr, "left") - np.searchsorted(hs, cand - thr, "right")
+    below = np.searchsorted(hs, cand - thr, "left")
+    d = cand[int(np.argmax(inl - cfg.below_penalty * below))]
+    mask = np.abs(h - d) < thr
+    return float(np.median(h[mask])), mask
 
 
 def fit_plane(

@@ -204,9 +204,10 @@ def build_loaded(
     warnings.append(ground.summary())
 
     if model is not None:  # S.2: hand vertices (skinning argmax) within 1 cm of the object mesh
-        v = model.vertices(poses, beta, trans) * s[:, None, None] + c[:, None]
         left, right = model.hand_vertex_ids()
-        contact = hand_contact_labels(v[:, left], v[:, right], rot, pos, verts, faces, cfg.contact_threshold)
+        v = model.vertices_subset(np.concatenate([left, right]), poses, beta, trans) * s[:, None, None] + c[:, None]
+        contact = hand_contact_labels(v[:, :left.size], v[:, left.size:], rot, pos, verts, faces,
+                                      cfg.contact_threshold)
     else:
         contact, note = hand_contact_from_joints(joints_in, rot, pos, verts, faces, cfg.contact_threshold)
         warnings.append(note)
