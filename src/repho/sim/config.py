@@ -31,9 +31,16 @@ class RenderConfig:
     """Camera distance from the tracked point, metres."""
     azimuth: float = 135.0
     """Camera azimuth, degrees (MuJoCo free camera convention)."""
-    elevation: float = -20.0
+    elevation: float = -25.0
     """Camera elevation, degrees (negative looks down)."""
     lookat_height: float = 0.9
     """Height of the point the camera looks at; its x, y follow the reference pelvis."""
     label_panels: bool = True
     """Write each panel's label (e.g. "reference", "simulation") into its top-left corner."""
+    shadows: bool = False
+    """Render shadows. Off by default: with software OpenGL (Mesa llvmpipe, a headless machine)
+    shadows and reflections cost ~6x (measured 0.43 s vs 0.06 s per 480x480 panel)."""
+    reflections: bool = False
+    """Render floor reflections (same cost note as ``shadows``)."""
+    multisamples: int = 0
+    """Anti-aliasing samples of the offscreen buffer (MuJoCo ``offsamples``; 0 = none, fastest)."""
