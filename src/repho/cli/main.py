@@ -19,7 +19,6 @@ COMMAND_MODULES = (
     "repho.cli.commands_train",
     "repho.cli.commands_eval",
     "repho.cli.commands_sim",
-    "repho.cli.commands_sim",
     "repho.cli.commands_recover",
 )
 """Modules that add sub-commands; each has ``register(app: typer.Typer) -> None``."""
