@@ -191,6 +191,20 @@ def test_behave_npz_matches_human_and_object_by_frame_time(root, tmp_path):
     _assert_standing(loaded.sequence, tol=0.03)
 
 
+def test_intercap_repackaged_in_behave_layout(root):
+    """VisTracker / InterTrack's BEHAVE-style InterCap folders: no info.json, object and gender from the name."""
+    poses, betas, trans, rot, otr = _params()
+    seq = root / "icap" / "ICapS01_sub03_obj01_Seg_0"
+    for i in range(T):
+        fr = seq / f"t{i:04d}.000"
+        write_pickle(fr / "person" / "fit02" / "person_fit.pkl", {"pose": poses[i], "betas": betas[i], "trans": trans[i]})
+        write_pickle(fr / "obj01" / "fit01" / "obj01_fit.pkl", {"angle": matrix_to_axis_angle(rot[i]), "trans": otr[i]})
+    loaded = load_sequence(seq)
+    assert loaded.format == "behave" and loaded.sequence.object_name == "suitcase1"
+    assert loaded.sequence.gender == "female"  # InterCap subject 03
+    _assert_standing(loaded.sequence, tol=0.03)
+
+
 def test_contact_labels_from_hand_vertices(root, tmp_path):
     """The box is put on the left wrist for the first half of the frames: left contact there only."""
     from repho.data.body_model import load_body_model
