@@ -13,8 +13,8 @@ def test_running_stats_match_full_batch():
     norm.update(a)
     norm.update(b)
     full = torch.cat([a, b]).double()
-    torch.testing.assert_close(norm.mean, full.mean(0))
-    torch.testing.assert_close(norm.var, full.var(0, unbiased=False))
+    torch.testing.assert_close(norm.mean, full.mean(0), atol=1e-6, rtol=1e-6)
+    torch.testing.assert_close(norm.var, full.var(0, unbiased=False), atol=1e-6, rtol=1e-6)
     y = norm(full.float())
     torch.testing.assert_close(y.mean(0), torch.zeros(3), atol=1e-5, rtol=0)
 

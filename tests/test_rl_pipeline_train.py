@@ -9,7 +9,8 @@ from rl_toy_env import ToyTrackingEnv
 
 from repho.errors import RephoError
 from repho.pipeline import run_folder
-from repho.pipeline.train import TrainingProblem, train
+from repho.pipeline.problem import TrainingProblem
+from repho.pipeline.train import train
 from repho.presets import resolve
 from repho.rl.checkpoint import load_checkpoint
 
@@ -19,8 +20,8 @@ OVERRIDES = {"rl.num_envs": 8, "rl.horizon": 8, "rl.minibatch_size": 32, "rl.min
 
 def _problem():
     ref = ToyTrackingEnv(1)
-    return TrainingProblem(make_env=ToyTrackingEnv, reference_states=lambda d: ref.reference_states(),
-                           num_frames=ref.num_frames)
+    return TrainingProblem(make_env=ToyTrackingEnv, make_eval_env=lambda: ToyTrackingEnv(1),
+                           reference_states=lambda d: ref.reference_states(), num_frames=ref.num_frames, output=None)
 
 
 def _actor(path):
@@ -74,3 +75,10 @@ def test_init_starts_from_another_policy(tmp_path):
     train(_problem(), second, cfg0, init=first.last_checkpoint)
     for key, value in _actor(first.last_checkpoint).items():
         torch.testing.assert_close(_actor(second.last_checkpoint)[key], value, rtol=0, atol=0)
+
+
+def test_budget_stops_training_early(tmp_path):
+    cfg = resolve("cpu", {**OVERRIDES, "rl.max_epochs": 1000})
+    folder = run_folder.create(tmp_path / "run", cfg, tmp_path / "in.npz")
+    result = train(_problem(), folder, cfg, budget_s=0.0)
+    assert result["epochs"] == 1 and folder.result_path.is_file()

@@ -1,6 +1,6 @@
 """``repho train``: one PPO policy on one sequence with baseline RSI starts, in a run folder.
 
-The env comes from a :class:`TrainingProblem` (the real one is built by
+The env comes from a :class:`repho.pipeline.problem.TrainingProblem` (the real one is built by
 :func:`repho.pipeline.tracking_problem.build_problem`; tests pass a toy one). Checkpoints every
 ``rl.checkpoint_every`` epochs and at the end (atomic), one more on Ctrl-C; ``resume`` continues
 from ``checkpoints/last.pt`` bit-exactly on CPU; ``init`` starts from another run's policy (pi_pre).
@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 import random
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -21,12 +21,14 @@ import numpy as np
 import torch
 
 from repho.errors import input_error
+from repho.pipeline import run_folder
+from repho.pipeline.problem import TrainingProblem
 from repho.pipeline.run_folder import RunFolder, write_result
-from repho.presets import RunConfig, to_json
+from repho.pipeline.run_result import RESULT_NPZ
+from repho.presets import RunConfig, resolve, to_json
 from repho.rl.checkpoint import load_checkpoint, save_checkpoint
 from repho.rl.evaluate import track_from
 from repho.rl.ppo import PPOAgent
-from repho.rl.protocols import VecEnv
 from repho.rl.runner import EpochStats, Progress, Runner
 from repho.rl.samplers import UniformStartSampler
 from repho.utils.atomic import write_text_atomic
@@ -35,23 +37,12 @@ POLICY = "policy"
 """Name of the single policy in checkpoints written by ``repho train``."""
 
 
-@dataclass(frozen=True)
-class TrainingProblem:
-    """What training needs from a sequence: envs and the reference states to start them in."""
-
-    make_env: Callable[[int], VecEnv]
-    """``num_envs -> env`` over the sequence (called for training and for the 1-env evaluation)."""
-    reference_states: Callable[[int], np.ndarray]
-    """``direction -> (T, S)`` simulator states of every reference frame (reference state init)."""
-    num_frames: int
-    """T, frames of the reference."""
-
-
 def train(
     problem: TrainingProblem, folder: RunFolder, cfg: RunConfig, resume: bool = False, init: Path | None = None,
-    on_progress: Callable[[Progress], None] | None = None,
+    on_progress: Callable[[Progress], None] | None = None, budget_s: float | None = None,
 ) -> dict[str, Any]:
-    """Train to ``cfg.rl.max_epochs`` epochs, evaluate from frame 0, write ``result.json`` and return it."""
+    """Train to ``cfg.rl.max_epochs`` epochs (or until ``budget_s`` seconds of this call have passed),
+    evaluate from frame 0, write ``result.json`` (and the run result files) and return the result."""
     from torch.utils.tensorboard import SummaryWriter
 
     rl = cfg.rl
@@ -85,15 +76,24 @@ def train(
         if on_progress is not None:
             on_progress(progress)
 
+    started = time.monotonic()
+
+    def out_of_time(stats: EpochStats) -> bool:
+        return budget_s is not None and time.monotonic() - started + stats.seconds > budget_s
+
     try:
-        runner.train(rl.max_epochs, on_epoch)
+        runner.train(rl.max_epochs, on_epoch, stop=out_of_time)
     except KeyboardInterrupt:
         save(folder.last_checkpoint)
         writer.close()
         raise
     save(folder.last_checkpoint)
 
-    tracked = track_from(problem.make_env(1), agent, states[0], problem.num_frames, start_frame=0, direction=1)
+    recorder = problem.output() if problem.output is not None else None
+    tracked = track_from(problem.make_eval_env(), agent, states[0], problem.num_frames, start_frame=0, direction=1,
+                         record=None if recorder is None else recorder.record)
+    if recorder is not None:
+        recorder.write(folder.root, tracked, states[0])
     result = {
         "epochs": runner.epoch,
         "from_frame_0": dataclasses.asdict(tracked),
@@ -124,3 +124,33 @@ def _seed(seed: int) -> None:
     torch.manual_seed(seed)
     np.random.seed(seed)
     random.seed(seed)
+
+
+EVAL_SHARE = 0.1
+"""Share of a benchmark budget kept for the frame-0 evaluation and the result files."""
+
+
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+    """The ``baseline`` benchmark method (docs/architecture.md): RSI-trained PPO, within ``budget_s``.
+
+    A finished folder is left alone; an unfinished one with a checkpoint is resumed; one that never
+    reached its first checkpoint starts over.
+    """
+    from repho.pipeline.tracking_problem import build_problem
+
+    started = time.monotonic()
+    run_dir = Path(run_dir)
+    folder = run_folder.RunFolder(run_dir)
+    if (run_dir / RESULT_NPZ).is_file():
+        return
+    resume = folder.last_checkpoint.is_file()
+    if resume:
+        folder, cfg = run_folder.reopen(run_dir)
+    else:
+        for stale in (folder.config_path, folder.meta_path):
+            stale.unlink(missing_ok=True)
+        cfg = resolve(preset)
+        folder = run_folder.create(run_dir, cfg, Path(input_path))
+    problem = build_problem(Path(input_path), None, cfg)
+    left = budget_s * (1.0 - EVAL_SHARE) - (time.monotonic() - started)
+    train(problem, folder, cfg, resume=resume, init=None if resume else init, budget_s=max(left, 0.0))

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 from repho.rl.ppo import PPOAgent
-from repho.rl.protocols import VecEnv
+from repho.rl.protocols import StepOutLike, VecEnv
 
 
 @dataclass(frozen=True)
@@ -31,10 +32,11 @@ class TrackResult:
 
 def track_from(
     env: VecEnv, agent: PPOAgent, start_state: np.ndarray, num_frames: int, start_frame: int = 0,
-    direction: int = 1,
+    direction: int = 1, record: Callable[[StepOutLike], None] | None = None,
 ) -> TrackResult:
     """Reset every env to ``start_state (S,)`` at ``start_frame``, act with the policy mean until
-    env 0 is done, and report env 0 (all envs run the same deterministic rollout)."""
+    env 0 is done, and report env 0 (all envs run the same deterministic rollout). ``record`` sees
+    every step's output (e.g. to keep ``info["state"]`` of env 0)."""
     n = env.num_envs
     ids = np.arange(n)
     states = np.repeat(np.asarray(start_state, dtype=np.float64)[None], n, axis=0)
@@ -44,6 +46,8 @@ def track_from(
         with torch.no_grad():
             actions, _ = agent.act(agent.normalize(obs, update=False), deterministic=True)
         out = env.step(actions)
+        if record is not None:
+            record(out)
         obs = out.obs
         if bool(out.done[0]):
             end = int(np.asarray(torch.as_tensor(out.info["frame"]).cpu())[0])

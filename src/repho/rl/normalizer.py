@@ -1,7 +1,9 @@
 """Running mean / std observation normaliser (InterMimic/rl_games ``normalize_input``).
 
 Statistics are merged batch by batch with the parallel-variance formula (Chan et al.), kept in
-float64 buffers so they are saved in the module's ``state_dict`` (and so in checkpoints).
+float64 buffers so they are saved in the module's ``state_dict`` (and so in checkpoints). Batch
+moments and the normalisation itself run in float32: observations are ~2,500 wide and this runs
+every env step, where float64 element-wise work cost ~10x more on CPU.
 """
 
 from __future__ import annotations
@@ -24,12 +26,11 @@ class RunningNormalizer(nn.Module):
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
         """Merge a batch ``x (N, dim)`` into the running statistics."""
-        x = x.to(torch.float64)
         n = float(x.shape[0])
         if n == 0:
             return
-        batch_mean = x.mean(dim=0)
-        batch_var = x.var(dim=0, unbiased=False)
+        batch_var, batch_mean = torch.var_mean(x.to(torch.float32), dim=0, unbiased=False)
+        batch_var, batch_mean = batch_var.to(torch.float64), batch_mean.to(torch.float64)
         total = self.count + n
         delta = batch_mean - self.mean
         self.mean += delta * (n / total)
@@ -39,6 +40,6 @@ class RunningNormalizer(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised ``x (N, dim)`` in x's dtype (identity statistics before the first update)."""
-        std = torch.sqrt(self.var + self.eps)
-        y = (x.to(torch.float64) - self.mean) / std
+        inv_std = torch.rsqrt(self.var + self.eps).to(torch.float32)
+        y = (x.to(torch.float32) - self.mean.to(torch.float32)) * inv_std
         return y.clamp(-self.clip, self.clip).to(x.dtype)

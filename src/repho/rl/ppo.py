@@ -33,8 +33,8 @@ class PPOAgent:
         ).to(self.device)
         self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation).to(self.device)
         self.normalizer = RunningNormalizer(obs_dim, clip=cfg.obs_clip).to(self.device)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, foreach=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, foreach=True)
 
     def normalize(self, obs: torch.Tensor, update: bool) -> torch.Tensor:
         """Normalised observations ``(N, obs_dim)``; ``update`` merges ``obs`` into the statistics first."""

@@ -204,8 +204,10 @@ class Runner:
 
     def train(
         self, max_epochs: int, on_epoch: Callable[[EpochStats, Progress], None] | None = None,
+        stop: Callable[[EpochStats], bool] | None = None,
     ) -> None:
-        """Train until :attr:`epoch` reaches ``max_epochs``, calling ``on_epoch`` after each epoch."""
+        """Train until :attr:`epoch` reaches ``max_epochs`` (or ``stop(stats)`` is true after an epoch),
+        calling ``on_epoch`` after each epoch."""
         if self.obs is None:
             self.start()
         while self.epoch < max_epochs:
@@ -214,6 +216,8 @@ class Runner:
                 recent = self._epoch_times[-20:]
                 eta = (max_epochs - self.epoch) * float(np.mean(recent))
                 on_epoch(stats, Progress(self.epoch, max_epochs, stats.steps_per_s, stats.mean_episode_length, eta))
+            if stop is not None and stop(stats):
+                return
 
     # -------------------------------------------------------------- checkpoint
     def state_dict(self) -> dict[str, Any]:
