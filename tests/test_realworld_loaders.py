@@ -191,6 +191,16 @@ def test_behave_npz_matches_human_and_object_by_frame_time(root, tmp_path):
     _assert_standing(loaded.sequence, tol=0.03)
 
 
+def test_vistracker_ground_truth_pack_with_axis_angle_objects(root, tmp_path):
+    poses, betas, trans, rot, otr = _params()
+    p = tmp_path / "Date03_Sub03_boxtiny_GT-packed.pkl"
+    joblib.dump(dict(poses=poses, betas=betas, trans=trans, obj_angles=matrix_to_axis_angle(rot), obj_trans=otr,
+                     gender="male"), p)
+    loaded = load_sequence(p, options=LoadOptions(object_mesh=root / "objects/boxtiny/boxtiny_f1000.ply"))
+    assert loaded.format == "vistracker"
+    _assert_standing(loaded.sequence, tol=0.03)
+
+
 def test_intercap_repackaged_in_behave_layout(root):
     """VisTracker / InterTrack's BEHAVE-style InterCap folders: no info.json, object and gender from the name."""
     poses, betas, trans, rot, otr = _params()

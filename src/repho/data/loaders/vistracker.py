@@ -1,6 +1,8 @@
 """VisTracker outputs (github.com/xiexh20/VisTracker), packed and per-frame.
 
-Packed (``recon_<name>/<seq>_k<cam>.pkl``, written with ``joblib``; ``recon/eval/evalvideo_packed.py``):
+Packed (``recon_<name>/<seq>_k<cam>.pkl``, written with ``joblib``; ``recon/eval/evalvideo_packed.py``;
+the ground-truth packs ``<seq>_GT-packed.pkl`` store ``obj_angles`` as (T, 3) axis-angles with
+vertices ``template @ R^T + obj_trans`` and no scale, and are read too):
 ``poses`` (T, 156) SMPL-H axis-angle, ``betas`` (T, 10), ``trans`` (T, 3), optional
 ``root_joints`` (T, 3), ``obj_angles`` (T, 3, 3) **transposed** rotations, ``obj_trans`` (T, 3),
 ``obj_scales`` (T,), ``frames`` (folder names ``t0003.000``), optional ``gender`` and ``recon_exist``.
@@ -32,16 +34,16 @@ import numpy as np
 from repho.data.loaders.object_template import find_template, object_name_from_sequence
 from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, register
 from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
-from repho.data.rotations import orthonormalize
+from repho.data.rotations import axis_angle_to_matrix, orthonormalize
 from repho.errors import input_error
 
 FPS = 30.0
 """VisTracker runs on the 30 fps BEHAVE / InterCap videos."""
 
-PACKED_KEYS = ("poses", "betas", "trans", "obj_angles", "obj_trans", "obj_scales")
-"""Keys a packed file must hold."""
+PACKED_KEYS = ("poses", "betas", "trans", "obj_angles", "obj_trans")
+"""Keys a packed file must hold (``obj_scales`` too unless ``obj_angles`` are axis-angles)."""
 
-_PACKED_NAME = re.compile(r"^(?P<seq>.+)_k(?P<cam>\d)\.pkl$")
+_PACKED_NAME = re.compile(r"^(?P<seq>.+?)(_k(?P<cam>\d)|_GT-packed)\.pkl$")
 _FRAME_FILE = re.compile(r"^k(?P<cam>\d)\.smpl\.pkl$")
 
 
@@ -107,16 +109,23 @@ def load_packed(path: Path, options: LoadOptions) -> Loaded:
         raise input_error(path, "poses", f"shape {poses.shape}, expected (T, 156)")
     poses = poses.reshape(poses.shape[0], -1)
     t = poses.shape[0]
-    angles = _array(path, data, "obj_angles", (3, 3))
     obj_trans = _array(path, data, "obj_trans", (3,))
-    scales = np.asarray(data["obj_scales"], dtype=np.float64).reshape(-1)
+    if np.ndim(data["obj_angles"]) == 2:  # GT packs: axis-angle, vertices = template @ R^T + t
+        rot = axis_angle_to_matrix(_array(path, data, "obj_angles", (3,)))
+        angles = np.swapaxes(rot, 1, 2)
+        scales = np.ones(rot.shape[0])
+    else:
+        angles = _array(path, data, "obj_angles", (3, 3))
+        if "obj_scales" not in data:
+            raise input_error(path, "obj_scales", "missing")
+        scales = np.asarray(data["obj_scales"], dtype=np.float64).reshape(-1)
     for key, arr in (("obj_angles", angles), ("obj_trans", obj_trans), ("obj_scales", scales)):
         if arr.shape[0] != t:
             raise input_error(path, key, f"has {arr.shape[0]} frames but poses has {t}")
     valid = np.asarray(data["recon_exist"], dtype=bool).reshape(-1) if "recon_exist" in data else np.ones(t, bool)
     if valid.shape[0] != t:
         raise input_error(path, "recon_exist", f"has {valid.shape[0]} frames but poses has {t}")
-    gender = str(data["gender"]) if "gender" in data and data["gender"] is not None else None
+    gender = str(data["gender"]).lower() if "gender" in data and data["gender"] is not None else None
     human = HumanTrack(
         poses=poses, betas=np.asarray(data["betas"], dtype=np.float64), trans=np.asarray(data["trans"], float),
         gender=gender, pelvis=np.asarray(data["root_joints"], float) if "root_joints" in data else None,
