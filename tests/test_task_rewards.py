@@ -86,13 +86,14 @@ def test_contact_point_eq10():
     cp = torch.full((2, 32), -1)
     cp[:, 0] = 2  # left wrist <-> point 2: squared distance 0.01 + 0.04 = 0.05
     cp[:, 16] = 0  # right wrist <-> point 0: 0.09
+    paired = torch.gather(points, 1, cp.clamp_min(0)[..., None].expand(-1, -1, 3))
     both = torch.tensor([[True, True], [True, True]])
-    e = contact_point_error(hands, points, cp, both)
+    e = contact_point_error(hands, paired, cp, both)
     assert e[0].item() == pytest.approx((0.05 + 0.09) / 2, rel=1e-5)
     left_only = torch.tensor([[True, False], [False, False]])
-    e = contact_point_error(hands, points, cp, left_only)
+    e = contact_point_error(hands, paired, cp, left_only)
     assert e[0].item() == pytest.approx(0.05, rel=1e-5) and e[1].item() == 0.0
-    none = contact_point_error(hands, points, torch.full((2, 32), -1), both)
+    none = contact_point_error(hands, paired, torch.full((2, 32), -1), both)
     assert none.tolist() == [0.0, 0.0]
     r = contact_reward(torch.tensor([1.0]), torch.tensor([0.07]), CFG)
     assert r.item() == pytest.approx(math.exp(-5) * math.exp(-10 * 0.07), rel=1e-5)

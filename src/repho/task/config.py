@@ -78,6 +78,10 @@ class TerminationConfig:
     """S.6 (iii): metres; fail when the root (pelvis) is below this height."""
     joints_threshold: float = 0.5
     """S.6 (iv): metres; fail when the 52 joints are on average farther from the reference."""
+    num_object_points: int = 128
+    """S.6 (i) uses the first this many of the reference's object points (an area-uniform sample):
+    the mean deviation of 128 points is within ~1 cm of the mean over all, against a 0.5 m
+    threshold, at a quarter of the cost per step."""
     max_body_speed: float = 100.0
     """Guard (ours): m/s or rad/s; a body moving faster marks the physics as exploded (non-finite
     rule), counted and never passed to PPO. A human body never moves at 100 m/s."""

@@ -52,8 +52,7 @@ class StepOut:
     """``frame (E,)`` reference frame reached; ``reward_terms`` {h, o, c, d, e, and the errors};
     ``termination`` {object, contact, root_height, joints, nonfinite, end, time_limit} -> (E,) bool;
     ``state (E, S)`` float64 numpy after the step; ``nonfinite (E,)``; ``hand_contact (E, 2)``,
-    ``ref_contact (E, 2)``, ``hand_joints (E, 32, 3)``, ``object_points (E, P, 3)`` (for the
-    recovery's contact points)."""
+    ``ref_contact (E, 2)``, ``hand_joints (E, 32, 3)`` (left then right hand)."""
 
 
 class TrackingEnv:
@@ -78,7 +77,7 @@ class TrackingEnv:
         self.prev_hinge_vel = torch.zeros((e, ACTION_DIM), device=self.device)
         self.prev_object_vel = torch.zeros((e, 3), device=self.device)
         self.nonfinite_count = 0
-        self._state = np.asarray(backend.get_state(), dtype=np.float64).copy()
+        self._state = np.asarray(backend.get_state(), dtype=np.float64)
         self._hand_idx = torch.as_tensor(HAND_JOINTS, device=self.device)
         self._offsets = torch.as_tensor(cfg.observation.future_offsets, device=self.device)
 
@@ -95,7 +94,8 @@ class TrackingEnv:
         if np.any((dirs != 1) & (dirs != -1)):
             raise RephoError(f"TrackingEnv.reset: direction: must be +1 or -1, got {sorted(set(dirs.tolist()))}")
         self.backend.set_state(ids, states)
-        self._state[ids] = states
+        self._state = np.asarray(self.backend.get_state(), dtype=np.float64)  # a new array: never
+        # mutate one handed out in an earlier step's info["state"]
         t_ids = torch.as_tensor(ids, device=self.device)
         self.frame[t_ids] = torch.as_tensor(np.asarray(frames, dtype=np.int64), device=self.device)
         self.direction[t_ids] = torch.as_tensor(dirs.copy(), device=self.device)
@@ -121,15 +121,16 @@ class TrackingEnv:
         sim = self.backend.frame()
         phys = self._phys(sim)
         ref = self.reference.frames(self.frame, self.direction)
-        obj_points = phys.object_points
         hand_contact = sim.hand_force.to(self.device) > self.cfg.contact_force_threshold
         # 3. rewards (Eq. 1-15)
-        terms = self._reward_terms(sim, phys, ref, obj_points, hand_contact)
+        terms = self._reward_terms(sim, phys, ref, hand_contact)
         reward = R.total_reward(terms, self.cfg.reward)
         # 4. terminations (S.6) and episode ends
         self.contact_counter = T.contact_loss_update(self.contact_counter, ref.contact, hand_contact)
+        n_pts = self.cfg.termination.num_object_points
         rules = T.step_failures(
-            phys.body_pos, ref.body_pos, obj_points, self.reference.reference_points(self.frame, self.direction),
+            phys.body_pos, ref.body_pos, self.reference.world_points(phys.object_pos, phys.object_rot, n_pts),
+            self.reference.reference_points(self.frame, self.direction, n_pts),
             self.contact_counter, phys.body_pos[:, 0, 2], self.cfg.termination,
         )
         nonfinite = T.physics_failed(sim.finite.to(self.device), phys.body_linvel, phys.body_angvel,
@@ -150,7 +151,7 @@ class TrackingEnv:
             terms = {k: torch.where(nonfinite, torch.zeros_like(v), v) for k, v in terms.items()}
         self.prev_hinge_vel = torch.nan_to_num(phys.hinge_vel.reshape(self.num_envs, -1))
         self.prev_object_vel = torch.nan_to_num(phys.object_linvel)
-        self._state = np.asarray(self.backend.get_state(), dtype=np.float64).copy()
+        self._state = np.asarray(self.backend.get_state(), dtype=np.float64)
         info = {
             "frame": self.frame.clone(),
             "reward_terms": terms,
@@ -160,7 +161,6 @@ class TrackingEnv:
             "hand_contact": hand_contact,
             "ref_contact": ref.contact,
             "hand_joints": phys.body_pos[:, self._hand_idx],
-            "object_points": obj_points,
         }
         return StepOut(obs, reward, terminated | truncated, terminated, truncated, info)
 
@@ -175,13 +175,12 @@ class TrackingEnv:
         return targets
 
     def _phys(self, sim) -> PhysState:
-        return phys_state_from_frame(sim, self.reference.object_points, self.reference.field)
+        return phys_state_from_frame(sim, self.reference.field)
 
     def _futures(self) -> list[RefFrames]:
         return [self.reference.frames(self.frame + self.direction * int(k), self.direction) for k in self._offsets]
 
-    def _reward_terms(self, sim, phys: PhysState, ref: RefFrames, obj_points: torch.Tensor,
-                      hand_contact: torch.Tensor) -> dict[str, torch.Tensor]:
+    def _reward_terms(self, sim, phys: PhysState, ref: RefFrames, hand_contact: torch.Tensor) -> dict[str, torch.Tensor]:
         rc = self.cfg.reward
         e_theta_h = R.body_rotation_error(phys.body_quat, ref.body_quat, rc.joint_reduction)
         e_p_h = R.body_position_error(phys.body_pos, ref.body_pos, rc.joint_reduction)
@@ -189,7 +188,8 @@ class TrackingEnv:
                                                      ref.object_pos, phys.object_linvel, ref.object_linvel)
         e_c = R.hand_contact_error(hand_contact, ref.contact)
         cp = self.reference.contact_points_at(self.frame, self.direction)
-        e_cp = R.contact_point_error(phys.body_pos[:, self._hand_idx], obj_points, cp, ref.contact)
+        paired = self.reference.paired_points(cp, phys.object_pos, phys.object_rot)
+        e_cp = R.contact_point_error(phys.body_pos[:, self._hand_idx], paired, cp, ref.contact)
         e_d = R.proximity_error(phys.joint_object_distance, ref.distance, rc.joint_reduction)
         hinge_acc = (phys.hinge_vel.reshape(self.num_envs, -1) - self.prev_hinge_vel) / self.dt
         object_acc = (phys.object_linvel - self.prev_object_vel) / self.dt

@@ -90,8 +90,6 @@ class PhysState:
     """(E, 2) left / right hand contact-force magnitude (N)."""
     joint_object_distance: torch.Tensor
     """(E, 52) per-joint minimum distance to the object points."""
-    object_points: torch.Tensor | None = None
-    """(E, P, 3) object points in world (set by :func:`phys_state_from_frame`; not observed)."""
 
 
 @dataclass(frozen=True)
@@ -195,11 +193,9 @@ def observe(s: PhysState, futures: list[RefFrames], cfg: ObservationConfig) -> t
     return torch.cat([current_features(s, cfg)] + [future_features(s, f) for f in futures], dim=-1)
 
 
-def phys_state_from_frame(frame, object_points_local: torch.Tensor, field: DistanceField) -> PhysState:
-    """PhysState from a :class:`repho.sim` SimFrame; ``object_points_local (P, 3)`` (object frame)
-    are placed in world; ``field`` gives the per-joint distances d (Eq. 11)."""
+def phys_state_from_frame(frame, field: DistanceField) -> PhysState:
+    """PhysState from a :class:`repho.sim` SimFrame; ``field`` gives the per-joint distances d (Eq. 11)."""
     object_rot = quat_to_matrix(frame.object_quat)
-    points = torch.matmul(object_points_local, object_rot.transpose(1, 2)) + frame.object_pos[:, None]
     return PhysState(
         body_pos=frame.body_pos,
         body_quat=frame.body_quat,
@@ -215,5 +211,4 @@ def phys_state_from_frame(frame, object_points_local: torch.Tensor, field: Dista
         object_angvel=frame.object_angvel,
         hand_force=frame.hand_force,
         joint_object_distance=field.world(frame.body_pos, frame.object_pos, object_rot),
-        object_points=points,
     )

@@ -166,9 +166,17 @@ class Reference:
                              object_rot.reshape(-1, 3, 3))
         return d.reshape(lead + (body_pos.shape[-2],))
 
-    def world_points(self, object_pos: torch.Tensor, object_rot: torch.Tensor) -> torch.Tensor:
-        """(E, 3) positions and (E, 3, 3) rotations -> (E, P, 3) object points in world."""
-        return torch.matmul(self.object_points, object_rot.transpose(1, 2)) + object_pos[:, None]
+    def world_points(self, object_pos: torch.Tensor, object_rot: torch.Tensor, count: int | None = None) -> torch.Tensor:
+        """(E, 3) positions and (E, 3, 3) rotations -> (E, count, 3) object points in world (the
+        first ``count`` of the P points; all by default). The points are area-uniform random
+        samples, so any prefix is an area-uniform sample too."""
+        return torch.matmul(self.object_points[:count], object_rot.transpose(1, 2)) + object_pos[:, None]
+
+    def paired_points(self, contact_points: torch.Tensor, object_pos: torch.Tensor, object_rot: torch.Tensor) -> torch.Tensor:
+        """(E, 32) point indices (-1 none), (E, 3), (E, 3, 3) object poses -> (E, 32, 3) world points
+        (point 0 where there is no pair; Eq. 10 masks those)."""
+        local = self.object_points[contact_points.clamp_min(0)]
+        return torch.matmul(local, object_rot.transpose(1, 2)) + object_pos[:, None]
 
     def clamp(self, frames: torch.Tensor) -> torch.Tensor:
         """Frame indices clamped to [0, T - 1]."""
@@ -183,11 +191,11 @@ class Reference:
         fields = {name: g[:, a:b].reshape((e,) + shape) for name, (a, b, shape) in self._slices.items()}
         return RefFrames(contact=self.contact[f], **fields)
 
-    def reference_points(self, frames: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
-        """(E, P, 3) reference object points at ``frames`` (for the S.6 (i) rule)."""
+    def reference_points(self, frames: torch.Tensor, direction: torch.Tensor, count: int | None = None) -> torch.Tensor:
+        """(E, count, 3) the first ``count`` (default all P) reference object points at ``frames``."""
         d = direction_index(direction.long())
         f = self.clamp(frames.long())
-        return self.world_points(self.object_pos[d, f], self.object_rot[d, f])
+        return self.world_points(self.object_pos[d, f], self.object_rot[d, f], count)
 
     def contact_points_at(self, frames: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
         """(E, 32) contact points (object point index per hand joint, -1 none) for Eq. 10."""

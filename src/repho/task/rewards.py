@@ -72,23 +72,22 @@ def hand_contact_error(in_contact: torch.Tensor, ref_contact: torch.Tensor) -> t
 
 
 def contact_point_error(
-    hand_joints: torch.Tensor, object_points: torch.Tensor, contact_points: torch.Tensor, ref_contact: torch.Tensor
+    hand_joints: torch.Tensor, paired_points: torch.Tensor, contact_points: torch.Tensor, ref_contact: torch.Tensor
 ) -> torch.Tensor:
     """Eq. 10. E^cp = mean over defined pairs of ||p^ch - p^co||^2, masked by the hand labels.
 
     Args:
         hand_joints: (E, 32, 3) simulated left-hand (16) then right-hand (16) joint positions
             (:data:`repho.data.skeleton.LEFT_HAND` then ``RIGHT_HAND``).
-        object_points: (E, P, 3) simulated object points in world.
-        contact_points: (E, 32) int, index into the P points paired with each hand joint, -1 none.
+        paired_points: (E, 32, 3) simulated world position of the object point paired with each
+            hand joint (any value where there is no pair).
+        contact_points: (E, 32) int, index of that object point, -1 for no pair.
         ref_contact: (E, 2) bool reference hand labels; pairs of a hand labelled 0 are ignored.
 
     Returns:
         (E,) error; 0 where no pair is defined (so the factor of Eq. 8 is 1).
     """
-    idx = contact_points.clamp_min(0).long()
-    paired = torch.gather(object_points, 1, idx[..., None].expand(-1, -1, 3))
-    per_joint = ((hand_joints - paired) ** 2).sum(dim=-1)
+    per_joint = ((hand_joints - paired_points) ** 2).sum(dim=-1)
     hand_on = ref_contact.repeat_interleave(hand_joints.shape[1] // 2, dim=1)
     valid = ((contact_points >= 0) & hand_on).float()
     count = valid.sum(dim=-1)
