@@ -92,3 +92,33 @@ def interact_root(root: Path, name: str = "smallbox", clip: str = "sub1_smallbox
     write_box(root / "objects" / name / f"{name}.obj")
     m = fake_motion(t)
     return save_tensor(root / "OMOMO" / f"{clip}.pt", interact_tensor(m)), m
+
+
+def physhoi_tensor(m: dict, contact_frames: slice = slice(3, 7)) -> np.ndarray:
+    """[T, 331] float32 in the PhysHOI layout; the ball sits 2 cm from the right index tip."""
+    t = m["root_pos"].shape[0]
+    x = np.zeros((t, 331))
+    x[:, 0:3] = m["root_pos"]
+    x[:, 3:6] = m["joint_rot"][:, 0]
+    x[:, 6:9] = m["joint_rot"][:, 0]
+    x[:, 9:162] = m["joint_rot"][:, MJCF_ORDER[1:]].reshape(t, -1)
+    x[:, 162:318] = m["body_pos"][:, MJCF_ORDER].reshape(t, -1)
+    tip = m["body_pos"][:, 39]  # R_Index3
+    x[:, 318:321] = tip + np.array([0.0, 0.0, 0.12 + 0.02])
+    x[contact_frames, 330] = 1
+    return x.astype(np.float32)
+
+
+BALL_URDF = """<?xml version="1.0"?>
+<robot name="object"><link name="object"><collision><origin xyz="0 0 0"/>
+<geometry><sphere radius="0.12"/></geometry></collision></link></robot>
+"""
+
+
+def physhoi_root(root: Path, clip: str = "toss", t: int = 12) -> tuple[Path, dict]:
+    """``root/smplx_capsule.xml``, ``root/ball.urdf``, ``root/<clip>.pt``."""
+    root.mkdir(parents=True, exist_ok=True)
+    write_mjcf(root / "smplx_capsule.xml")
+    (root / "ball.urdf").write_text(BALL_URDF)
+    m = fake_motion(t)
+    return save_tensor(root / f"{clip}.pt", physhoi_tensor(m)), m

@@ -1,25 +1,64 @@
-"""``repho inspect`` and ``repho convert``: read any supported input, report on it, write native."""
+"""``repho inspect`` and ``repho convert``: read any supported input, report on it, write native.
+
+The input options shared by every command that reads a sequence are declared once
+(:data:`FORMAT_OPTION`, :data:`OBJECT_MESH_OPTION`, :data:`HUMANOID_OPTION`) and turned into a
+:class:`~repho.data.loaders.registry.LoadOptions` by :func:`load_options` alone, so a new input
+option is one new parameter there.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated, Any, Optional
 
 import typer
 
 from repho.cli.output import emit
-from repho.data.loaders.registry import LoadOptions, load_sequence
+from repho.data.loaders.registry import Loaded, LoadOptions, load_sequence
 from repho.data.sequence import save
 
-
-BODY_MODELS = typer.Option(
-    None, "--body-models", help="Folder with SMPLH_MALE/FEMALE .pkl/.npz (default: $REPHO_BODY_MODELS).")
-UP_AXIS = typer.Option(None, "--up-axis", help="Up direction of a camera-frame input, e.g. -y or 0,-1,0.")
-GROUND_HEIGHT = typer.Option(None, "--ground-height", help="Ground offset along the up axis (m, input frame).")
+FORMAT_OPTION = typer.Option("--format", help="Input format (default: detected).")
+OBJECT_MESH_OPTION = typer.Option("--object-mesh", help="Mesh file for the object (overrides the input's).")
+HUMANOID_OPTION = typer.Option("--humanoid", help="Humanoid MJCF giving the skeleton of InterAct/PhysHOI files.")
 
 
-def camera_options(body_models: Path | None, up_axis: str | None, ground_height: float | None) -> LoadOptions:
-    """LoadOptions of the camera-frame formats (docs/inputs.md)."""
-    return LoadOptions(body_models=body_models, up_axis=up_axis, ground_height=ground_height)
+def load_options(object_mesh: Path | None, humanoid: Path | None) -> LoadOptions:
+    """The one place that turns command-line input options into :class:`LoadOptions`."""
+    return LoadOptions(object_mesh=object_mesh, humanoid_xml=humanoid)
+
+
+def summary(loaded: Loaded) -> dict[str, Any]:
+    """What ``inspect`` reports about a loaded sequence."""
+    seq = loaded.sequence
+    contact = seq.contact
+    return {
+        "format": loaded.format,
+        "frames": seq.num_frames,
+        "fps": seq.fps,
+        "duration_s": round(seq.duration, 4),
+        "object": seq.object_name,
+        "mesh_vertices": int(seq.object_vertices.shape[0]),
+        "mesh_faces": int(seq.object_faces.shape[0]),
+        "mesh_source": None if loaded.object_mesh_source is None else str(loaded.object_mesh_source),
+        "contact_frames_left": None if contact is None else int(contact[:, 0].sum()),
+        "contact_frames_right": None if contact is None else int(contact[:, 1].sum()),
+        "warnings": list(loaded.warnings),
+    }
+
+
+def _text(info: dict[str, Any]) -> list[str]:
+    contact = (
+        "none stored" if info["contact_frames_left"] is None
+        else f"left {info['contact_frames_left']}, right {info['contact_frames_right']} of {info['frames']} frames"
+    )
+    lines = [
+        f"format:   {info['format']}",
+        f"frames:   {info['frames']} at {info['fps']:g} fps ({info['duration_s']:.2f} s)",
+        f"object:   {info['object']} (mesh {info['mesh_vertices']} vertices, {info['mesh_faces']} faces)",
+        f"contact:  {contact}",
+    ]
+    lines += [f"warning:  {w}" for w in info["warnings"]]
+    return lines
 
 
 def register(app: typer.Typer) -> None:
@@ -27,26 +66,27 @@ def register(app: typer.Typer) -> None:
 
     @app.command("inspect")
     def inspect_cmd(
-        input_path: Path = typer.Argument(..., metavar="INPUT", help="Input file or folder."),
-        as_json: bool = typer.Option(False, "--json", help="Print JSON."),
-        fmt: str = typer.Option(None, "--format", help="Force the input format."),
-        body_models: Path = BODY_MODELS,
-        up_axis: str = UP_AXIS,
-        ground_height: float = GROUND_HEIGHT,
+        input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="Input file or folder.")],
+        as_json: Annotated[bool, typer.Option("--json", help="Print JSON.")] = False,
+        fmt: Annotated[Optional[str], FORMAT_OPTION] = None,
+        object_mesh: Annotated[Optional[Path], OBJECT_MESH_OPTION] = None,
+        humanoid: Annotated[Optional[Path], HUMANOID_OPTION] = None,
     ) -> None:
-        """Describe an input sequence."""
-        loaded = load_sequence(input_path, fmt, camera_options(body_models, up_axis, ground_height))
-        seq = loaded.sequence
-        emit({"format": loaded.format, "frames": seq.num_frames, "fps": seq.fps}, as_json)
+        """Describe an input sequence: format, frames, fps, object mesh, hand contact, warnings."""
+        info = summary(load_sequence(input_path, fmt, load_options(object_mesh, humanoid)))
+        emit(info, as_json, _text(info))
 
     @app.command("convert")
     def convert_cmd(
-        input_path: Path = typer.Argument(..., metavar="INPUT"),
-        out: Path = typer.Argument(..., metavar="OUT.npz"),
-        fmt: str = typer.Option(None, "--format", help="Force the input format."),
-        body_models: Path = BODY_MODELS,
-        up_axis: str = UP_AXIS,
-        ground_height: float = GROUND_HEIGHT,
+        input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="Input file or folder.")],
+        out: Annotated[Path, typer.Argument(metavar="OUT.npz", help="Native file to write.")],
+        fmt: Annotated[Optional[str], FORMAT_OPTION] = None,
+        object_mesh: Annotated[Optional[Path], OBJECT_MESH_OPTION] = None,
+        humanoid: Annotated[Optional[Path], HUMANOID_OPTION] = None,
     ) -> None:
-        """Convert an input sequence to repho's native .npz."""
-        save(load_sequence(input_path, fmt, camera_options(body_models, up_axis, ground_height)).sequence, out)
+        """Convert an input sequence to repho's native .npz (written atomically)."""
+        loaded = load_sequence(input_path, fmt, load_options(object_mesh, humanoid))
+        save(loaded.sequence, out)
+        for w in loaded.warnings:
+            typer.echo(f"repho: warning: {w}", err=True)
+        typer.echo(f"wrote {out} ({loaded.format}, {loaded.sequence.num_frames} frames)")
