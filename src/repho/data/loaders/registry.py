@@ -17,10 +17,7 @@ from repho.errors import RephoError, input_error
 LOADER_MODULES = (
     "repho.data.loaders.native",
     "repho.data.loaders.interact",
-    "repho.data.loaders.intercap",
-    "repho.data.loaders.intertrack",
-    "repho.data.loaders.vistracker",
-    "repho.data.loaders.behave",
+    "repho.data.loaders.physhoi",
 )
 """Modules imported on first use; each calls :func:`register` at import."""
 
