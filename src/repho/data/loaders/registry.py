@@ -18,6 +18,10 @@ LOADER_MODULES = (
     "repho.data.loaders.native",
     "repho.data.loaders.interact",
     "repho.data.loaders.physhoi",
+    "repho.data.loaders.intercap",
+    "repho.data.loaders.intertrack",
+    "repho.data.loaders.vistracker",
+    "repho.data.loaders.behave",
 )
 """Modules imported on first use; each calls :func:`register` at import."""
 
