@@ -8,6 +8,9 @@ import typer
 
 from repho.cli.output import emit
 
+BODY_HELP = ("Folder of SMPL-H model files (or $REPHO_BODY_MODELS): the human surface becomes the SMPL-H "
+             "mesh instead of the humanoid's collision geoms.")
+
 EXTRA = {"allow_extra_args": True, "ignore_unknown_options": False}
 """Lets ``--clips a b c`` take several paths: the ones after the first arrive as extra arguments."""
 
@@ -44,12 +47,14 @@ def register(app: typer.Typer) -> None:
         gt: Path = typer.Option(None, "--gt", help="Ground-truth sequence for the 3D metrics."),
         ref: Path = typer.Option(None, "--ref", help="Kinematic reference for the S.6 failure rules "
                                  "(default: the run's input; for a plain file --gt, else the file itself)."),
+        body_models: Path = typer.Option(None, "--body-models", help=BODY_HELP),
         as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     ) -> None:
         """Success (SR-F, segments), 3D accuracy vs --gt and physical plausibility of one result."""
+        from repho.eval.config import METRICS
         from repho.pipeline.evaluate import evaluate_path, summary
 
-        payload = summary(evaluate_path(pred, gt, ref))
+        payload = summary(evaluate_path(pred, gt, ref, METRICS, body_models))
         lines = [f"{k}: {_fmt(v)}" for k, v in payload.items() if k != "failures"]
         emit(payload, as_json, lines)
 
@@ -68,13 +73,14 @@ def register(app: typer.Typer) -> None:
         cpus: int = typer.Option(None, "--cpus", help="CPUs of the local Ray instance (default: all)."),
         cpus_per_run: float = typer.Option(1.0, "--cpus-per-run", help="CPUs each run asks Ray for."),
         gpus_per_run: float = typer.Option(0.0, "--gpus-per-run", help="GPUs each run asks Ray for."),
+        body_models: Path = typer.Option(None, "--body-models", help=BODY_HELP),
         as_json: bool = typer.Option(False, "--json", help="Print table.json instead of table.md."),
     ) -> None:
         """Noisy inputs from clean clips, every method with the same budget, Table S.4 widened."""
         from repho.pipeline.benchmark import BenchmarkPlan, benchmark
 
         plan = BenchmarkPlan(clips=_paths(clips, ctx.args), noise=noise, seed=seed, budget_minutes=budget,
-                             methods=_methods(methods), out=out, init=init, preset=preset)
+                             methods=_methods(methods), out=out, init=init, preset=preset, body_models=body_models)
         table = benchmark(plan, _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress)
         emit(table, as_json, [(out / "table.md").read_text().rstrip()])
 
@@ -91,11 +97,13 @@ def register(app: typer.Typer) -> None:
         cpus: int = typer.Option(None, "--cpus", help="CPUs of the local Ray instance (default: all)."),
         cpus_per_run: float = typer.Option(1.0, "--cpus-per-run", help="CPUs each run asks Ray for."),
         gpus_per_run: float = typer.Option(0.0, "--gpus-per-run", help="GPUs each run asks Ray for."),
+        body_models: Path = typer.Option(None, "--body-models", help=BODY_HELP),
         as_json: bool = typer.Option(False, "--json", help="Print table.json instead of table.md."),
     ) -> None:
         """Run methods on your own sequences (no ground truth): success and plausibility per sequence."""
         from repho.pipeline.batch import batch
 
         table = batch(_paths(inputs, ctx.args), out, _methods(methods), budget, init, preset,
-                      _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress)
+                      _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress,
+                      body_models=body_models)
         emit(table, as_json, [(out / "table.md").read_text().rstrip()])

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from repho.data.body_model import BodyModel
 from repho.data.kinematics import forward_kinematics
 from repho.data.sequence import HOISequence
 from repho.data.skeleton import FEET
@@ -20,12 +21,11 @@ from repho.eval import accuracy, plausibility
 from repho.eval.alignment import align_windows
 from repho.eval.config import METRICS, MetricConfig
 from repho.eval.success import segments, sr_b, sr_f, success_mask
+from repho.eval.smplh_surface import smplh_surface
 from repho.eval.surface import human_surface, sample_mesh
 from repho.task.config import TerminationConfig
 
 CM = 100.0
-HUMAN_SURFACE = "collision-geoms"
-"""Which human surface the metrics use (no SMPL-H body model path yet: the humanoid collision geoms, eval/surface.py)."""
 
 ACCURACY_KEYS = ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "mpjpe_world_cm", "object_pos_cm",
                  "object_rot_deg", "accel_err_ms2")
@@ -83,6 +83,7 @@ def evaluate_sequence(
     simulated: np.ndarray | None = None,
     cfg: MetricConfig = METRICS,
     termination: TerminationConfig = TerminationConfig(),
+    body_model: BodyModel | None = None,
 ) -> SequenceEvaluation:
     """Evaluate ``pred`` against its kinematic input ``ref`` (success) and ``gt`` (accuracy).
 
@@ -96,16 +97,21 @@ def evaluate_sequence(
             recall use geometric contact (a hand sample within ``cfg.contact_distance`` of the object).
         simulated: (T,) bool frames produced by simulation (None: all); others count as failures.
         cfg: sampling and thresholds; termination: the S.6 thresholds.
+        body_model: SMPL-H model: the human surface is its mesh (``smplh-mesh``); None: the
+            humanoid's collision geoms (``collision-geoms``).
     """
     _check_compatible(pred, ref, "reference")
     if gt is not None:
         _check_compatible(pred, gt, "ground truth")
     t = pred.num_frames
-    surface = human_surface((gt or ref).skeleton_offsets, cfg.surface_samples, cfg.seed)
+    if body_model is None:
+        surface = human_surface((gt or ref).skeleton_offsets, cfg.surface_samples, cfg.seed)
+    else:
+        surface = smplh_surface(body_model, cfg.surface_samples, cfg.seed)
     obj = sample_mesh(pred.object_vertices, pred.object_faces, cfg.surface_samples, cfg.seed)
-    pred_pos, pred_rot = _fk(pred)
+    pred_pos, _ = _fk(pred)
     ref_pos, _ = _fk(ref)
-    pred_h = surface.points(pred_pos, pred_rot, pred.skeleton_offsets)
+    pred_h = surface.sequence_points(pred)
 
     obj_tree = cKDTree(obj.points)
     signed = plausibility.signed_distance(
@@ -131,14 +137,14 @@ def evaluate_sequence(
         "sr_f": sr_f([success]),
         "tracked_end_to_end": bool(success.all()),
         "segments": ";".join(f"{a}-{b}" for a, b in segments(success)),
-        "human_surface": HUMAN_SURFACE,
+        "human_surface": surface.kind,
     }
     curves: dict[str, np.ndarray] = {"success": success.astype(float)}
 
     metrics.update(dict.fromkeys(ACCURACY_KEYS))
     if gt is not None and frames.size:
-        gt_pos, gt_rot = _fk(gt)
-        gt_h = surface.points(gt_pos, gt_rot, gt.skeleton_offsets)
+        gt_pos, _ = _fk(gt)
+        gt_h = surface.sequence_points(gt)
         pred_o, gt_o = _object_points(pred, obj.points), _object_points(gt, obj.points)
         hs = max(1, pred_h.shape[1] // cfg.align_samples)
         os_ = max(1, pred_o.shape[1] // cfg.align_samples)
@@ -161,7 +167,8 @@ def evaluate_sequence(
             curves[key] = curve
         metrics["accel_err_ms2"] = _mean(accuracy.acceleration_error(pred_pos, gt_pos, pred.fps, frames))
 
-    foot_height = np.stack([pred_h[:, surface.body == j, 2].min(axis=1) for j in FEET], axis=1)
+    foot_height = np.stack([pred_h[:, surface.body == j, 2].min(axis=1) if np.any(surface.body == j)
+                            else np.full(t, np.inf) for j in FEET], axis=1)
     pen = plausibility.penetration_depth(signed)
     ground = plausibility.ground_penetration(pred_h)
     obj_world = pred.object_vertices_world()

@@ -17,6 +17,7 @@ import numpy as np
 
 from repho.assets.humanoid_geoms import GeomSpec, body_geoms
 from repho.data.kinematics import forward_kinematics
+from repho.data.sequence import HOISequence
 from repho.data.skeleton import LEFT_HAND, NUM_JOINTS, RIGHT_HAND
 
 MIN_SAMPLES_PER_GEOM = 8
@@ -93,6 +94,12 @@ class HumanSurface:
     """(N, 3) uniform unit vectors (sphere and cap samples)."""
     hand: np.ndarray
     """(N,) int: 0 body, 1 left hand, 2 right hand (palm and finger geoms)."""
+    kind: str = "collision-geoms"
+    """Name reported as ``human_surface`` by the metrics."""
+
+    def sequence_points(self, seq: HOISequence) -> np.ndarray:
+        """(T, N, 3) world samples of a sequence's pose on its own skeleton."""
+        return human_points(seq.root_pos, seq.joint_rot, seq.skeleton_offsets, self)
 
     def local(self, skeleton_offsets: np.ndarray) -> np.ndarray:
         """(N, 3) samples in their body's frame, for a skeleton (52, 3)."""

@@ -19,8 +19,11 @@ from repho.pipeline.methods import check_methods
 
 def batch(inputs: tuple[Path, ...], out: Path, methods: tuple[str, ...], budget_minutes: float,
           init: Path | None, preset: str, resources: Resources, cfg: MetricConfig = METRICS,
-          on_done=None) -> dict[str, Any]:
-    """Run ``methods`` on every input and write the summary; returns the table.json content."""
+          on_done=None, body_models: Path | None = None) -> dict[str, Any]:
+    """Run ``methods`` on every input and write the summary; returns the table.json content.
+
+    ``body_models``: SMPL-H model folder for the mesh human surface (None: collision geoms).
+    """
     if not inputs:
         raise RephoError("INPUTS: give at least one input sequence")
     if budget_minutes <= 0:
@@ -31,6 +34,6 @@ def batch(inputs: tuple[Path, ...], out: Path, methods: tuple[str, ...], budget_
         fps_of[name] = load_sequence(path, None, LoadOptions()).sequence.fps
     jobs = [Job(name, m, Path(path), None, Path(out) / "runs" / m / name)
             for m in methods for name, path in zip(clip_names(inputs), inputs)]
-    payloads = run_jobs(jobs, budget_minutes * 60.0, init, preset, resources, cfg, on_done)
+    payloads = run_jobs(jobs, budget_minutes * 60.0, init, preset, resources, cfg, on_done, body_models)
     title = f"Batch: {len(inputs)} sequences, budget {budget_minutes:g} min per run"
     return write_report(out, methods, jobs, payloads, fps_of, title)

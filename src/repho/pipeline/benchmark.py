@@ -48,6 +48,8 @@ class BenchmarkPlan:
     """Pre-trained policy checkpoint (pi_pre) handed to the learning methods."""
     preset: str
     """Config preset of the learning methods."""
+    body_models: Path | None = None
+    """SMPL-H model folder: human metrics on the SMPL-H mesh (None: the humanoid's collision geoms)."""
 
 
 def clip_names(paths: tuple[Path, ...]) -> list[str]:
@@ -125,7 +127,8 @@ def benchmark(plan: BenchmarkPlan, resources: Resources, cfg: MetricConfig = MET
     check_methods(list(plan.methods))
     inputs = prepare_inputs(plan)
     jobs = plan_jobs(plan, inputs)
-    payloads = run_jobs(jobs, plan.budget_minutes * 60.0, plan.init, plan.preset, resources, cfg, on_done)
+    payloads = run_jobs(jobs, plan.budget_minutes * 60.0, plan.init, plan.preset, resources, cfg, on_done,
+                        plan.body_models)
     fps_of = {name: load(gt).fps for name, gt, _ in inputs}
     title = f"Benchmark: {len(inputs)} clips, noise {plan.noise}, budget {plan.budget_minutes:g} min per run"
     return write_report(plan.out, plan.methods, jobs, payloads, fps_of, title)

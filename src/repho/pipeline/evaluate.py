@@ -10,6 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from repho.data.body_model import BodyModel, load_body_model, model_folder
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.data.sequence import HOISequence
 from repho.eval.config import METRICS, MetricConfig
@@ -21,17 +22,30 @@ def _load(path: Path | None) -> HOISequence | None:
     return None if path is None else load_sequence(path, None, LoadOptions()).sequence
 
 
+def _body_model(folder: Path | None, seqs: list[HOISequence | None]) -> BodyModel | None:
+    """The SMPL-H model of the first known gender among ``seqs`` (``neutral`` if none), or None
+    when no model folder is given (``--body-models`` / ``$REPHO_BODY_MODELS``)."""
+    if model_folder(folder) is None:
+        return None
+    gender = next((s.gender for s in seqs if s is not None and s.gender is not None), "neutral")
+    return load_body_model(gender, folder)
+
+
 def evaluate_path(pred: Path, gt: Path | None = None, ref: Path | None = None,
-                  cfg: MetricConfig = METRICS) -> SequenceEvaluation:
-    """Evaluate a run folder or a sequence file (see the module docstring)."""
+                  cfg: MetricConfig = METRICS, body_models: Path | None = None) -> SequenceEvaluation:
+    """Evaluate a run folder or a sequence file (see the module docstring); with a body model folder
+    the human surface is the SMPL-H mesh."""
     gt_seq = _load(gt)
     if is_run_folder(Path(pred)):
         run = read_run_result(Path(pred))
         reference = _load(ref) or run.input
-        return evaluate_sequence(run.output, reference, gt_seq, run.hand_contact, run.simulated, cfg)
+        model = _body_model(body_models, [gt_seq, reference, run.output])
+        return evaluate_sequence(run.output, reference, gt_seq, run.hand_contact, run.simulated, cfg,
+                                 body_model=model)
     pred_seq = _load(pred)
     reference = _load(ref) or gt_seq or pred_seq
-    return evaluate_sequence(pred_seq, reference, gt_seq, None, None, cfg)
+    model = _body_model(body_models, [gt_seq, reference, pred_seq])
+    return evaluate_sequence(pred_seq, reference, gt_seq, None, None, cfg, body_model=model)
 
 
 def summary(evaluation: SequenceEvaluation) -> dict[str, Any]:

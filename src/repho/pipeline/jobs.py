@@ -57,8 +57,12 @@ class Resources:
     """CPUs the local Ray instance may use (None: all); ignored with ``address``."""
 
 
-def run_job(job: Job, budget_s: float, init: Path | None, preset: str, cfg: MetricConfig = METRICS) -> dict[str, Any]:
-    """Run (unless finished) and evaluate (unless cached) one job; returns its metrics payload."""
+def run_job(job: Job, budget_s: float, init: Path | None, preset: str, cfg: MetricConfig = METRICS,
+            body_models: Path | None = None) -> dict[str, Any]:
+    """Run (unless finished) and evaluate (unless cached) one job; returns its metrics payload.
+
+    ``body_models``: SMPL-H model folder for the mesh human surface (None: collision geoms).
+    """
     run_dir = Path(job.run_dir)
     if not is_run_folder(run_dir):
         method_fn(job.method)(Path(job.input_path), run_dir, budget_s, init, preset)
@@ -66,7 +70,7 @@ def run_job(job: Job, budget_s: float, init: Path | None, preset: str, cfg: Metr
     result_time = (run_dir / RESULT_NPZ).stat().st_mtime
     if metrics_path.is_file() and curves_path.is_file() and metrics_path.stat().st_mtime >= result_time:
         return json.loads(metrics_path.read_text())
-    evaluation = evaluate_path(run_dir, job.gt_path, None, cfg)
+    evaluation = evaluate_path(run_dir, job.gt_path, None, cfg, body_models)
     with atomic_path(curves_path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, **evaluation.curves)
@@ -82,7 +86,7 @@ def load_curves(job: Job) -> dict[str, np.ndarray]:
 
 
 def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, preset: str, resources: Resources,
-             cfg: MetricConfig = METRICS, on_done=None) -> list[dict[str, Any]]:
+             cfg: MetricConfig = METRICS, on_done=None, body_models: Path | None = None) -> list[dict[str, Any]]:
     """Run every job as a Ray task; results in job order. ``on_done(job, payload)`` after each."""
     import ray
 
@@ -95,7 +99,7 @@ def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, preset: str, r
         started = True
     try:
         remote = ray.remote(run_job).options(num_cpus=resources.cpus_per_job, num_gpus=resources.gpus_per_job)
-        pending = {remote.remote(job, budget_s, init, preset, cfg): i for i, job in enumerate(jobs)}
+        pending = {remote.remote(job, budget_s, init, preset, cfg, body_models): i for i, job in enumerate(jobs)}
         results: list[dict[str, Any] | None] = [None] * len(jobs)
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
