@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 
 import numpy as np
 import pytest
@@ -15,6 +16,9 @@ from repho.pipeline.recovery_problem import build_recovery_problem
 from repho.pipeline.run_folder import create, reopen
 from repho.pipeline.run_result import read_run_result
 from repho.presets import resolve
+
+GL = bool(os.environ.get("MUJOCO_GL"))
+"""Rendering needs an OpenGL backend chosen before MuJoCo loads (MUJOCO_GL=egl / osmesa)."""
 
 OVERRIDES = {
     "rl.num_envs": 4, "rl.horizon": 6, "rl.minibatch_size": 12, "rl.mini_epochs": 1, "rl.actor_hidden": [16],
@@ -31,7 +35,7 @@ def run(tmp_path_factory):
     cfg = resolve("cpu", OVERRIDES)
     folder = create(root / "run", cfg, root / "in.npz")
     problem = build_recovery_problem(seq, cfg)
-    summary = recover(problem, folder, cfg, render=False)
+    summary = recover(problem, folder, cfg, render=GL)
     return folder, cfg, problem, summary
 
 
@@ -43,6 +47,7 @@ def test_writes_every_output(run):
                  "intermediate/epoch_00002/segments.json", "intermediate/epoch_00002/result.npz"):
         assert (root / name).is_file(), name
     assert any((root / "tb").iterdir())
+    assert (root / "recover.mp4").is_file() == GL
     assert summary["epochs"] == 3 and summary["stopped_by"] == "max_epochs"
     res = read_run_result(root)
     assert res.output.num_frames == 12 and res.simulated.shape == (12,)

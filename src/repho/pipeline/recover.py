@@ -15,7 +15,7 @@ Outputs in the run folder (besides config.json, run.json, tb/, checkpoints/):
 | segments.json | simulated frame ranges and the S.6 rule that ended each (like Table S.5) |
 | buffers.npz | per frame and slot: L, R, writer direction, epoch, for each buffer and direction |
 | buffers_L.png | heatmap of L (frames x slots, both directions) |
-| recover.mp4 | input and result side by side (when the renderer is available) |
+| recover.mp4 | input and result side by side (needs OpenGL: MUJOCO_GL=egl or osmesa) |
 | intermediate/epoch_NNNNN/ | segments.json and result.npz of the result at each checkpoint |
 """
 
@@ -35,7 +35,7 @@ import numpy as np
 import torch
 
 from repho.data.sequence import HOISequence, save
-from repho.errors import input_error
+from repho.errors import RephoError, input_error
 from repho.pipeline.recovery_problem import RecoveryProblem, result_task_config
 from repho.pipeline.run_folder import RunFolder, write_result
 from repho.pipeline.run_result import write_run_result
@@ -218,23 +218,14 @@ def write_outputs(folder: RunFolder, problem: RecoveryProblem, trainer: Recovery
         fig.savefig(tmp, dpi=100, format="png")
     close_figure(fig)
     paths = {"segments": root / SEGMENTS_JSON, "buffers": root / BUFFERS_NPZ, "heatmap": root / HEATMAP_PNG}
-    if render:
-        video = render_video(problem.sequence, out, root / VIDEO_MP4)
-        if video is not None:
-            paths["video"] = video
+    if render and problem.render_video is not None:
+        try:
+            paths["video"] = problem.render_video(res.states, root / VIDEO_MP4)
+        except RephoError as exc:  # no OpenGL here: the run's results stand without the video
+            print(f"repho: recover.mp4 not rendered: {exc}", flush=True)
     write_run_result(root, out, problem.sequence, res.simulated, res.hand_contact)
     paths["result"] = root / "result.npz"
     return paths
-
-
-def render_video(kinematic: HOISequence, result: HOISequence, path: Path) -> Path | None:
-    """Input and result side by side with ``repho.sim.render``; None when this build has no renderer."""
-    try:
-        from repho.sim import render
-    except ImportError:
-        return None
-    render.render_side_by_side([("input", kinematic), ("result", result)], path)
-    return path
 
 
 def _log_epoch(writer, report: RecoveryEpoch) -> None:

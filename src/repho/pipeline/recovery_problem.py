@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -20,7 +21,9 @@ from repho.presets import RunConfig
 from repho.recovery.protocols import RecoveryEnv
 from repho.recovery.result import KinematicCheck
 from repho.recovery.tracking_env import RecoveryTrackingEnv
+from repho.sim.config import RenderConfig
 from repho.sim.mujoco_cpu import MujocoCPUBackend
+from repho.sim.render import render_side_by_side, write_video
 from repho.sim.state import StateLayout, sequence_from_states
 from repho.task.config import TaskConfig
 from repho.task.env import TrackingEnv
@@ -41,6 +44,8 @@ class RecoveryProblem:
     """The input as the S.6 rules see it."""
     sequence_from_states: Callable[[np.ndarray], HOISequence]
     """``(T, D)`` simulator states -> the input sequence with that pose."""
+    render_video: Callable[[np.ndarray, Path], Path] | None
+    """``(result states (T, D), path) -> path``: input and result side by side as mp4 (None: no scene)."""
 
     @property
     def num_frames(self) -> int:
@@ -74,10 +79,18 @@ def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
         env = TrackingEnv(MujocoCPUBackend(scene, num_envs, cfg.sim), reference, task)
         return RecoveryTrackingEnv(env, direction, targets_from_states, layout.qvel)
 
+    kin_qpos = reference.kinematic_states(frames, 1)[:, layout.qpos]
+
+    def render_video(states: np.ndarray, path: Path) -> Path:
+        panels = [kin_qpos, np.asarray(states)[:, layout.qpos]]
+        images = render_side_by_side(scene.model, panels, ["input", "result"], seq.root_pos, RenderConfig())
+        return write_video(images, path, seq.fps)
+
     return RecoveryProblem(
         sequence=seq,
         make_env=make_env,
         kinematic_states=lambda d: reference.kinematic_states(frames, d),
         kinematic_check=check,
         sequence_from_states=lambda states: sequence_from_states(layout, states, seq),
+        render_video=render_video,
     )
