@@ -15,6 +15,7 @@ the failing step and its actions are saved there as a replayable ``.npz``.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -101,9 +102,9 @@ class TrackingEnv:
         self.direction[t_ids] = torch.as_tensor(dirs.copy(), device=self.device)
         self.episode_step[t_ids] = 0
         self.contact_counter[t_ids] = 0
-        sim = self.backend.frame()
-        self.prev_hinge_vel[t_ids] = sim.hinge_vel[t_ids].reshape(len(ids), -1).to(self.device)
-        self.prev_object_vel[t_ids] = sim.object_linvel[t_ids].to(self.device)
+        sim = self._sim_frame()
+        self.prev_hinge_vel[t_ids] = sim.hinge_vel[t_ids].reshape(len(ids), -1)
+        self.prev_object_vel[t_ids] = sim.object_linvel[t_ids]
         phys = self._phys(sim)
         obs = observe(phys, self._futures(), self.cfg.observation)
         return torch.nan_to_num(obs[t_ids], nan=0.0, posinf=0.0, neginf=0.0)
@@ -118,10 +119,10 @@ class TrackingEnv:
         self.frame = self.reference.clamp(self.frame + self.direction)
         self.episode_step += 1
         # 2. read the simulator, gather the reference at the reached frame
-        sim = self.backend.frame()
+        sim = self._sim_frame()
         phys = self._phys(sim)
         ref = self.reference.frames(self.frame, self.direction)
-        hand_contact = sim.hand_force.to(self.device) > self.cfg.contact_force_threshold
+        hand_contact = sim.hand_force > self.cfg.contact_force_threshold
         # 3. rewards (Eq. 1-15)
         terms = self._reward_terms(sim, phys, ref, hand_contact)
         reward = R.total_reward(terms, self.cfg.reward)
@@ -133,7 +134,7 @@ class TrackingEnv:
             self.reference.reference_points(self.frame, self.direction, n_pts),
             self.contact_counter, phys.body_pos[:, 0, 2], self.cfg.termination,
         )
-        nonfinite = T.physics_failed(sim.finite.to(self.device), phys.body_linvel, phys.body_angvel,
+        nonfinite = T.physics_failed(sim.finite, phys.body_linvel, phys.body_angvel,
                                      self.cfg.termination.max_body_speed)
         # 5. observations of the new state
         obs = observe(phys, self._futures(), self.cfg.observation)
@@ -174,6 +175,14 @@ class TrackingEnv:
             targets = targets + self.reference.frames(nxt, self.direction).hinge.reshape(self.num_envs, -1)
         return targets
 
+    def _sim_frame(self):
+        """The backend's SimFrame with every tensor on the reference's device (no-op when equal)."""
+        frame = self.backend.frame()
+        if frame.body_pos.device == self.device:
+            return frame
+        moved = {f.name: getattr(frame, f.name).to(self.device) for f in dataclasses.fields(frame)}
+        return type(frame)(**moved)
+
     def _phys(self, sim) -> PhysState:
         return phys_state_from_frame(sim, self.reference.field)
 
@@ -193,7 +202,7 @@ class TrackingEnv:
         e_d = R.proximity_error(phys.joint_object_distance, ref.distance, rc.joint_reduction)
         hinge_acc = (phys.hinge_vel.reshape(self.num_envs, -1) - self.prev_hinge_vel) / self.dt
         object_acc = (phys.object_linvel - self.prev_object_vel) / self.dt
-        e_h_e, e_o_e, e_c_e = R.energy_errors(hinge_acc, object_acc, sim.max_contact_force.to(self.device))
+        e_h_e, e_o_e, e_c_e = R.energy_errors(hinge_acc, object_acc, sim.max_contact_force)
         return {
             "h": R.human_reward(e_theta_h, e_p_h, rc),
             "o": R.object_reward(e_theta_o, e_p_o, e_pdot_o, rc),
