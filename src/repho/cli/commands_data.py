@@ -1,7 +1,7 @@
 """``repho inspect`` and ``repho convert``: read any supported input, report on it, write native.
 
 The input options shared by every command that reads a sequence are declared once
-(:data:`FORMAT_OPTION`, :data:`OBJECT_MESH_OPTION`, :data:`HUMANOID_OPTION`) and turned into a
+(``*_OPTION`` below) and turned into a
 :class:`~repho.data.loaders.registry.LoadOptions` by :func:`load_options` alone, so a new input
 option is one new parameter there.
 """
@@ -20,11 +20,23 @@ from repho.data.sequence import save
 FORMAT_OPTION = typer.Option("--format", help="Input format (default: detected).")
 OBJECT_MESH_OPTION = typer.Option("--object-mesh", help="Mesh file for the object (overrides the input's).")
 HUMANOID_OPTION = typer.Option("--humanoid", help="Humanoid MJCF giving the skeleton of InterAct/PhysHOI files.")
+BODY_MODELS_OPTION = typer.Option("--body-models", help="Folder with SMPL-H model files (default $REPHO_BODY_MODELS).")
+UP_AXIS_OPTION = typer.Option("--up-axis", help="Up axis of a camera-frame input, e.g. -y (default: estimated).")
+GROUND_HEIGHT_OPTION = typer.Option("--ground-height", help="Ground height along the up axis, input frame, metres (default: estimated).")
 
 
-def load_options(object_mesh: Path | None, humanoid: Path | None) -> LoadOptions:
+def load_options(
+    object_mesh: Path | None,
+    humanoid: Path | None,
+    body_models: Path | None,
+    up_axis: str | None,
+    ground_height: float | None,
+) -> LoadOptions:
     """The one place that turns command-line input options into :class:`LoadOptions`."""
-    return LoadOptions(object_mesh=object_mesh, humanoid_xml=humanoid)
+    return LoadOptions(
+        object_mesh=object_mesh, humanoid_xml=humanoid, body_models=body_models, up_axis=up_axis,
+        ground_height=ground_height,
+    )
 
 
 def summary(loaded: Loaded) -> dict[str, Any]:
@@ -71,9 +83,12 @@ def register(app: typer.Typer) -> None:
         fmt: Annotated[Optional[str], FORMAT_OPTION] = None,
         object_mesh: Annotated[Optional[Path], OBJECT_MESH_OPTION] = None,
         humanoid: Annotated[Optional[Path], HUMANOID_OPTION] = None,
+        body_models: Annotated[Optional[Path], BODY_MODELS_OPTION] = None,
+        up_axis: Annotated[Optional[str], UP_AXIS_OPTION] = None,
+        ground_height: Annotated[Optional[float], GROUND_HEIGHT_OPTION] = None,
     ) -> None:
         """Describe an input sequence: format, frames, fps, object mesh, hand contact, warnings."""
-        info = summary(load_sequence(input_path, fmt, load_options(object_mesh, humanoid)))
+        info = summary(load_sequence(input_path, fmt, load_options(object_mesh, humanoid, body_models, up_axis, ground_height)))
         emit(info, as_json, _text(info))
 
     @app.command("convert")
@@ -83,9 +98,12 @@ def register(app: typer.Typer) -> None:
         fmt: Annotated[Optional[str], FORMAT_OPTION] = None,
         object_mesh: Annotated[Optional[Path], OBJECT_MESH_OPTION] = None,
         humanoid: Annotated[Optional[Path], HUMANOID_OPTION] = None,
+        body_models: Annotated[Optional[Path], BODY_MODELS_OPTION] = None,
+        up_axis: Annotated[Optional[str], UP_AXIS_OPTION] = None,
+        ground_height: Annotated[Optional[float], GROUND_HEIGHT_OPTION] = None,
     ) -> None:
         """Convert an input sequence to repho's native .npz (written atomically)."""
-        loaded = load_sequence(input_path, fmt, load_options(object_mesh, humanoid))
+        loaded = load_sequence(input_path, fmt, load_options(object_mesh, humanoid, body_models, up_axis, ground_height))
         save(loaded.sequence, out)
         for w in loaded.warnings:
             typer.echo(f"repho: warning: {w}", err=True)
