@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _data_fakes import MJCF_ORDER, fake_motion, interact_root, interact_tensor, save_tensor, write_mjcf
+from _data_fakes import interact_root, interact_tensor, save_tensor
 from repho.data.kinematics import forward_kinematics
 from repho.data.loaders.interact import object_name_from_clip
 from repho.data.loaders.registry import LoadOptions, load_sequence

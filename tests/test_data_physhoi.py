@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _data_fakes import fake_motion, physhoi_root, physhoi_tensor, save_tensor
+from _data_fakes import physhoi_root, physhoi_tensor, save_tensor
 from repho.data.kinematics import forward_kinematics
 from repho.data.loaders.physhoi import ball_radius
-from repho.data.loaders.registry import LoadOptions, load_sequence
+from repho.data.loaders.registry import load_sequence
 from repho.errors import RephoError
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
