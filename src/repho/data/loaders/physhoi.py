@@ -82,6 +82,8 @@ SIDE_DISTANCE = 0.05
 """Metres: on a column-330 contact frame, a hand whose nearest joint is within this of the ball
 surface is the touching hand (joints sit ~1 cm inside the skin; PhysHOI's labels are loose)."""
 OBJECT_NAME = "ball"
+POSITION_WARN = 0.01
+"""Metres: a stored-rotation vs stored-position gap above this is reported."""
 BONE_TOLERANCE = 0.015
 """Metres: largest stored-vs-MJCF bone length gap accepted below the pelvis (the reference clips
 match to 1e-7 m except ``backdribble``'s right ankle, 1 cm)."""
@@ -150,12 +152,14 @@ def _load(path: Path, options: LoadOptions) -> Loaded:
     root_pos, joint_rot = fit_rotations_to_positions(stored_rot, stored_pos, skel.offsets)
     turn = np.degrees(rotation_angle_between(axis_angle_to_matrix(stored_rot), axis_angle_to_matrix(joint_rot)))
     after = np.linalg.norm(forward_kinematics(root_pos, joint_rot, skel.offsets)[0][:, 1:] - stored_pos[:, 1:], axis=-1)
-    warnings.append(
-        f"{path}: stored rotations miss the stored body positions by {before.mean() * 100:.1f} cm mean, "
-        f"{before.max() * 100:.1f} cm max; rotations corrected to the positions (mean {turn.mean():.1f} deg, "
-        f"max {turn.max():.1f} deg per joint; root moved {np.linalg.norm(root_pos - stored_pos[:, 0], axis=1).max() * 100:.1f} cm max; "
-        f"remaining gap {after.max() * 100:.2f} cm max)"
-    )
+    if before.max() > POSITION_WARN:
+        moved = np.linalg.norm(root_pos - stored_pos[:, 0], axis=1).max()
+        warnings.append(
+            f"{path}: stored rotations miss the stored body positions by {before.mean() * 100:.1f} cm mean, "
+            f"{before.max() * 100:.1f} cm max; rotations corrected to the positions (mean {turn.mean():.1f} deg, "
+            f"max {turn.max():.1f} deg per joint; root moved {moved * 100:.1f} cm max; "
+            f"remaining gap {after.max() * 100:.2f} cm max)"
+        )
     vertices, faces, mesh_source = _object_mesh(path, options, warnings)
     object_pos = data[:, COL_BALL_POS].copy()
     object_rot = Rotation.from_rotvec(-data[:, COL_BALL_AA]).as_matrix()  # PhysHOI: exp_map_to_quat(-v)
