@@ -14,7 +14,7 @@ from repho.errors import RephoError
 from repho.eval.config import METRICS
 from repho.pipeline.batch import batch
 from repho.pipeline.benchmark import BenchmarkPlan, benchmark, clip_names, plan_jobs, prepare_inputs
-from repho.pipeline.jobs import METRICS_JSON, Resources, run_job
+from repho.pipeline.jobs import METRICS_JSON, Job, Resources, run_job, run_jobs
 from repho.pipeline.methods import check_methods
 from repho.pipeline.run_result import RESULT_NPZ
 
@@ -60,6 +60,9 @@ def test_benchmark_and_batch_on_one_local_ray(tmp_path):
         table = benchmark(plan, resources, SMALL)
         summary = batch((tmp_path / "clip.npz",), tmp_path / "batch", ("kinematic",), 0.05, None, "cpu",
                         resources, SMALL)
+        bad = Job("bad", "kinematic", tmp_path / "missing.npz", None, tmp_path / "bad_run")
+        with pytest.raises(RephoError, match="kinematic/bad: .*missing.npz"):
+            run_jobs([bad], 1.0, None, "cpu", resources, SMALL)
     finally:
         ray.shutdown()
     out = plan.out

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from repho.errors import RephoError
 from repho.eval.config import METRICS, MetricConfig
 from repho.pipeline.evaluate import evaluate_path, summary
 from repho.pipeline.methods import method_fn
@@ -87,7 +88,11 @@ def load_curves(job: Job) -> dict[str, np.ndarray]:
 
 def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, preset: str, resources: Resources,
              cfg: MetricConfig = METRICS, on_done=None, body_models: Path | None = None) -> list[dict[str, Any]]:
-    """Run every job as a Ray task; results in job order. ``on_done(job, payload)`` after each."""
+    """Run every job as a Ray task; results in job order. ``on_done(job, payload)`` after each.
+
+    A user error in a job (RephoError) stops the whole run with that message prefixed by
+    ``method/name``; finished jobs stay cached, so running again resumes.
+    """
     import ray
 
     started = False
@@ -104,7 +109,13 @@ def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, preset: str, r
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             i = pending.pop(done[0])
-            results[i] = ray.get(done[0])
+            try:
+                results[i] = ray.get(done[0])
+            except ray.exceptions.RayTaskError as exc:
+                cause = getattr(exc, "cause", None)
+                if isinstance(cause, RephoError):
+                    raise RephoError(f"{jobs[i].method}/{jobs[i].name}: {cause}") from None
+                raise
             if on_done is not None:
                 on_done(jobs[i], results[i])
         return results
