@@ -22,10 +22,11 @@ from repho.eval.alignment import align_windows
 from repho.eval.config import METRICS, MetricConfig
 from repho.eval.success import segments, sr_b, sr_f, success_mask
 from repho.eval.smplh_surface import smplh_surface
-from repho.eval.surface import human_surface, sample_mesh
+from repho.eval.surface import MeshSamples, human_surface, sample_mesh
 from repho.task.config import TerminationConfig
 
-CM = 100.0
+CM = accuracy.CM
+"""Metres -> centimetres."""
 
 ACCURACY_KEYS = ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "mpjpe_world_cm", "object_pos_cm",
                  "object_rot_deg", "accel_err_ms2")
@@ -73,6 +74,76 @@ def _mean(x: np.ndarray, scale: float = 1.0) -> float | None:
 
 def _max(x: np.ndarray, scale: float = 1.0) -> float | None:
     return float(np.max(x) * scale) if np.size(x) else None
+
+
+Metrics = dict[str, float | int | bool | str | None]
+Curves = dict[str, np.ndarray]
+
+
+def _accuracy(pred: HOISequence, gt: HOISequence | None, surface, obj: MeshSamples, pred_h: np.ndarray,
+              pred_pos: np.ndarray, frames: np.ndarray, cfg: MetricConfig) -> tuple[Metrics, Curves]:
+    """3D metrics vs ``gt`` on the successful ``frames`` (VisTracker protocol); all None without gt."""
+    metrics: Metrics = dict.fromkeys(ACCURACY_KEYS)
+    curves: Curves = {}
+    if gt is None or frames.size == 0:
+        return metrics, curves
+    t = pred.num_frames
+    gt_pos, _ = _fk(gt)
+    gt_h = surface.sequence_points(gt)
+    pred_o, gt_o = _object_points(pred, obj.points), _object_points(gt, obj.points)
+    hs = max(1, pred_h.shape[1] // cfg.align_samples)
+    os_ = max(1, pred_o.shape[1] // cfg.align_samples)
+    sims = align_windows([pred_h[:, ::hs], pred_o[:, ::os_]], [gt_h[:, ::hs], gt_o[:, ::os_]],
+                         frames, cfg.align_window)
+    per_frame = {
+        "human_cd_cm": accuracy.aligned_chamfer(pred_h[frames], gt_h[frames], sims) * CM,
+        "object_cd_cm": accuracy.aligned_chamfer(pred_o[frames], gt_o[frames], sims) * CM,
+        "mpjpe_cm": accuracy.mpjpe(accuracy.apply_per_frame(pred_pos[frames], sims), gt_pos[frames]) * CM,
+        "mpjpe_world_cm": accuracy.mpjpe(pred_pos[frames], gt_pos[frames]) * CM,
+        "object_pos_cm": accuracy.object_position_error(
+            accuracy.apply_per_frame(pred.object_pos[frames, None], sims)[:, 0], gt.object_pos[frames]) * CM,
+        "object_rot_deg": np.degrees(accuracy.object_rotation_error(
+            pred.object_rot[frames], gt.object_rot[frames], sims)),
+    }
+    for key, values in per_frame.items():
+        metrics[key] = _mean(values)
+        curve = np.full(t, np.nan)
+        curve[frames] = values
+        curves[key] = curve
+    metrics["accel_err_ms2"] = _mean(accuracy.acceleration_error(pred_pos, gt_pos, pred.fps, frames))
+    return metrics, curves
+
+
+def _plausibility(pred: HOISequence, surface, pred_h: np.ndarray, pred_pos: np.ndarray, signed: np.ndarray,
+                  contact: np.ndarray, labels: np.ndarray | None, cfg: MetricConfig) -> tuple[Metrics, Curves]:
+    """Plausibility metrics over every frame of the prediction."""
+    t = pred.num_frames
+    foot_height = np.stack([pred_h[:, surface.body == j, 2].min(axis=1) if np.any(surface.body == j)
+                            else np.full(t, np.inf) for j in FEET], axis=1)
+    pen = plausibility.penetration_depth(signed)
+    ground = plausibility.ground_penetration(pred_h)
+    obj_world = pred.object_vertices_world()
+    distance = np.maximum(signed, 0.0).min(axis=1)
+    floating = plausibility.object_floating(distance, obj_world[..., 2].min(axis=1),
+                                            cfg.support_distance, cfg.float_height)
+    precision, recall = (None, None) if labels is None else plausibility.precision_recall(contact, labels)
+    metrics: Metrics = {
+        "penetration_mean_cm": _mean(pen, CM),
+        "penetration_max_cm": _max(pen, CM),
+        "ground_penetration_mean_cm": _mean(ground, CM),
+        "ground_penetration_max_cm": _max(ground, CM),
+        "object_ground_penetration_max_cm": _max(plausibility.ground_penetration(obj_world), CM),
+        "foot_skating_cm": _mean(plausibility.foot_skating(pred_pos[:, list(FEET)], foot_height,
+                                                           cfg.ground_contact_height), CM),
+        "object_floating_pct": 100.0 * float(floating.mean()),
+        "contact_precision": precision,
+        "contact_recall": recall,
+        "jitter_ms2": plausibility.jitter(pred_pos, pred.fps),
+    }
+    curves: Curves = {"penetration_cm": pen * CM, "hand_contact": contact}
+    if labels is not None:
+        curves["label_contact"] = labels
+    return metrics, curves
 
 
 def evaluate_sequence(
@@ -131,7 +202,7 @@ def evaluate_sequence(
         rule_contact, ref_contact, pred.root_pos[:, 2], simulated, termination,
     )
     frames = np.flatnonzero(success)
-    metrics: dict[str, float | int | bool | str | None] = {
+    metrics: Metrics = {
         "num_frames": t,
         "successful_frames": int(frames.size),
         "sr_f": sr_f([success]),
@@ -139,60 +210,14 @@ def evaluate_sequence(
         "segments": ";".join(f"{a}-{b}" for a, b in segments(success)),
         "human_surface": surface.kind,
     }
-    curves: dict[str, np.ndarray] = {"success": success.astype(float)}
+    curves: Curves = {"success": success.astype(float)}
 
-    metrics.update(dict.fromkeys(ACCURACY_KEYS))
-    if gt is not None and frames.size:
-        gt_pos, _ = _fk(gt)
-        gt_h = surface.sequence_points(gt)
-        pred_o, gt_o = _object_points(pred, obj.points), _object_points(gt, obj.points)
-        hs = max(1, pred_h.shape[1] // cfg.align_samples)
-        os_ = max(1, pred_o.shape[1] // cfg.align_samples)
-        sims = align_windows([pred_h[:, ::hs], pred_o[:, ::os_]], [gt_h[:, ::hs], gt_o[:, ::os_]],
-                             frames, cfg.align_window)
-        per_frame = {
-            "human_cd_cm": accuracy.aligned_chamfer(pred_h[frames], gt_h[frames], sims) * CM,
-            "object_cd_cm": accuracy.aligned_chamfer(pred_o[frames], gt_o[frames], sims) * CM,
-            "mpjpe_cm": accuracy.mpjpe(accuracy.apply_per_frame(pred_pos[frames], sims), gt_pos[frames]) * CM,
-            "mpjpe_world_cm": accuracy.mpjpe(pred_pos[frames], gt_pos[frames]) * CM,
-            "object_pos_cm": accuracy.object_position_error(
-                accuracy.apply_per_frame(pred.object_pos[frames, None], sims)[:, 0], gt.object_pos[frames]) * CM,
-            "object_rot_deg": np.degrees(accuracy.object_rotation_error(
-                pred.object_rot[frames], gt.object_rot[frames], sims)),
-        }
-        for key, values in per_frame.items():
-            metrics[key] = _mean(values)
-            curve = np.full(t, np.nan)
-            curve[frames] = values
-            curves[key] = curve
-        metrics["accel_err_ms2"] = _mean(accuracy.acceleration_error(pred_pos, gt_pos, pred.fps, frames))
-
-    foot_height = np.stack([pred_h[:, surface.body == j, 2].min(axis=1) if np.any(surface.body == j)
-                            else np.full(t, np.inf) for j in FEET], axis=1)
-    pen = plausibility.penetration_depth(signed)
-    ground = plausibility.ground_penetration(pred_h)
-    obj_world = pred.object_vertices_world()
-    distance = np.maximum(signed, 0.0).min(axis=1)
-    floating = plausibility.object_floating(distance, obj_world[..., 2].min(axis=1),
-                                            cfg.support_distance, cfg.float_height)
     labels = gt.contact if gt is not None and gt.contact is not None else ref.contact
-    precision, recall = (None, None) if labels is None else plausibility.precision_recall(contact, labels)
-    metrics.update({
-        "penetration_mean_cm": _mean(pen, CM),
-        "penetration_max_cm": _max(pen, CM),
-        "ground_penetration_mean_cm": _mean(ground, CM),
-        "ground_penetration_max_cm": _max(ground, CM),
-        "object_ground_penetration_max_cm": _max(plausibility.ground_penetration(obj_world), CM),
-        "foot_skating_cm": _mean(plausibility.foot_skating(pred_pos[:, list(FEET)], foot_height,
-                                                           cfg.ground_contact_height), CM),
-        "object_floating_pct": 100.0 * float(floating.mean()),
-        "contact_precision": precision,
-        "contact_recall": recall,
-        "jitter_ms2": plausibility.jitter(pred_pos, pred.fps),
-    })
-    curves.update({"penetration_cm": pen * CM, "hand_contact": contact, "ref_contact": ref_contact})
-    if labels is not None:
-        curves["label_contact"] = labels
+    for part in (_accuracy(pred, gt, surface, obj, pred_h, pred_pos, frames, cfg),
+                 _plausibility(pred, surface, pred_h, pred_pos, signed, contact, labels, cfg)):
+        metrics.update(part[0])
+        curves.update(part[1])
+    curves["ref_contact"] = ref_contact
     return SequenceEvaluation(metrics=metrics, success=success, failures=failures, curves=curves)
 
 
