@@ -101,8 +101,10 @@ class MujocoCPUBackend:
         self._rows = self._batch.state
         self._ctrl = self._batch.bind("ctrl")
         self._sensordata = self._batch.bind("sensordata")
-        self._qpos_cols = self._row_idx[self.layout.qpos]
-        self._qvel_cols = self._row_idx[self.layout.qvel]
+        self._qpos_cols = _as_slice(self._row_idx[self.layout.qpos])
+        self._qvel_cols = _as_slice(self._row_idx[self.layout.qvel])
+        self._hinge_cols = self._qpos_cols.start + self.layout.hinge_qpos.reshape(-1)
+        self._frame_idx, self._frame_parts = _frame_gather(self.sensors)
         self._finite = np.ones(self.num_envs, dtype=bool)
         self._frame: SimFrame | None = None
         self._batch.reset()
@@ -127,7 +129,7 @@ class MujocoCPUBackend:
         if ids.size == 0:
             return
         self._rows[np.ix_(ids, self._row_idx)] = states
-        self._ctrl[ids] = self._rows[np.ix_(ids, self._qpos_cols[self.layout.hinge_qpos.reshape(-1)])]
+        self._ctrl[ids] = self._rows[np.ix_(ids, self._hinge_cols)]
         self._finite[ids] = self._healthy(ids)
         live = ids[self._finite[ids]]
         if live.size:
@@ -139,8 +141,8 @@ class MujocoCPUBackend:
     def step(self, targets: torch.Tensor | np.ndarray) -> None:
         """One control step: ``SimConfig.substeps`` physics steps with PD targets (E, 153)."""
         if isinstance(targets, torch.Tensor):
-            targets = targets.detach().to("cpu", torch.float64).numpy()
-        targets = np.asarray(targets, dtype=np.float64)
+            targets = targets.detach().cpu().numpy()  # a view; the copy into ctrl casts to float64
+        targets = np.asarray(targets)
         if targets.shape != (self.num_envs, NUM_ACTUATORS):
             raise ValueError(f"targets: shape {targets.shape}, expected ({self.num_envs}, {NUM_ACTUATORS})")
         self._ctrl[:] = targets
@@ -161,8 +163,9 @@ class MujocoCPUBackend:
 
     def _healthy(self, ids: np.ndarray) -> np.ndarray:
         """(n,) bool: qpos and qvel finite and every |qvel| below the explosion threshold."""
-        qpos = self._rows[np.ix_(ids, self._qpos_cols)]
-        qvel = self._rows[np.ix_(ids, self._qvel_cols)]
+        rows = self._rows if ids.size == self.num_envs else self._rows[ids]
+        qpos = rows[:, self._qpos_cols]
+        qvel = rows[:, self._qvel_cols]
         finite = np.isfinite(qpos).all(axis=1) & np.isfinite(qvel).all(axis=1)
         with np.errstate(invalid="ignore"):
             return finite & (np.abs(qvel) <= self.cfg.max_abs_qvel).all(axis=1)
@@ -176,27 +179,28 @@ class MujocoCPUBackend:
         return self._frame
 
     def _build_frame(self) -> SimFrame:
-        sd = self._sensordata
-        s = self.sensors
         lay = self.layout
+        e = self.num_envs
         qpos = self._rows[:, self._qpos_cols]
         qvel = self._rows[:, self._qvel_cols]
         o, od = lay.object_qpos, lay.object_dof
+        sensed = self._sensordata[:, self._frame_idx].astype(np.float32)
+        part = {name: sensed[:, a:b] for name, (a, b) in self._frame_parts.items()}
         obj_quat = qpos[:, o + 3 : o + 7]
         with np.errstate(invalid="ignore", over="ignore"):
             obj_quat = obj_quat / np.linalg.norm(obj_quat, axis=1, keepdims=True)
             obj_angvel = _rotate(obj_quat, qvel[:, od + 3 : od + 6])
-            hand = np.linalg.norm(sd[:, s.hand_force], axis=-1)
-            max_contact = np.linalg.norm(sd[:, s.max_contact], axis=-1)
+            hand = np.linalg.norm(part["hand_force"].reshape(e, 2, 3), axis=-1)
+            max_contact = np.linalg.norm(part["max_contact"], axis=-1)
 
         def t(x: np.ndarray) -> torch.Tensor:
             return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
 
         return SimFrame(
-            body_pos=t(sd[:, s.body_pos]),
-            body_quat=t(sd[:, s.body_quat]),
-            body_linvel=t(sd[:, s.body_linvel]),
-            body_angvel=t(sd[:, s.body_angvel]),
+            body_pos=t(part["body_pos"].reshape(e, 52, 3)),
+            body_quat=t(part["body_quat"].reshape(e, 52, 4)),
+            body_linvel=t(part["body_linvel"].reshape(e, 52, 3)),
+            body_angvel=t(part["body_angvel"].reshape(e, 52, 3)),
             object_pos=t(qpos[:, o : o + 3]),
             object_quat=t(obj_quat),
             object_linvel=t(qvel[:, od : od + 3]),
@@ -212,6 +216,25 @@ class MujocoCPUBackend:
         """Stop the worker threads (the backend is unusable afterwards)."""
         self._batch = None
         self._rows = self._ctrl = self._sensordata = None
+
+
+def _as_slice(idx: np.ndarray) -> slice:
+    """A contiguous increasing index array as a slice (rows are then sliced, not gathered)."""
+    if idx.size == 0 or not np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        raise ValueError("expected a contiguous index range")
+    return slice(int(idx[0]), int(idx[0]) + idx.size)
+
+
+def _frame_gather(sensors: SensorLayout) -> tuple[np.ndarray, dict[str, tuple[int, int]]]:
+    """One sensordata gather index for all frame quantities, and each quantity's column range in it."""
+    names = ("body_pos", "body_quat", "body_linvel", "body_angvel", "hand_force", "max_contact")
+    parts, idx, start = {}, [], 0
+    for name in names:
+        flat = getattr(sensors, name).reshape(-1)
+        parts[name] = (start, start + flat.size)
+        idx.append(flat)
+        start += flat.size
+    return np.concatenate(idx), parts
 
 
 def _rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
