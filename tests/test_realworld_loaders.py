@@ -241,7 +241,7 @@ def test_inspect_and_convert_through_the_cli(inputs, root, name, tmp_path, capsy
     path = inputs[name]
     assert main(["inspect", str(path), "--body-models", str(root / "models")]) == 0
     out = capsys.readouterr().out
-    assert "frames" in out and str(T) in out
+    assert f"frames:   {T}" in out and "ground from" in out and "contact:" in out
     target = tmp_path / "out.npz"
     fmt = name.replace("-30fps", "")
     assert main(["convert", str(path), str(target), "--format", fmt, "--up-axis", "-y"]) == 0
