@@ -26,9 +26,19 @@ from repho.utils.atomic import write_text_atomic
 
 DEMO_EPOCHS = 10_000
 """Upper bound on epochs; the time budget ends the demo first."""
-DEMO_NUM_ENVS = 32
-"""Envs per direction: on 2 contended cores an epoch of 2 x 32 envs x 32 steps takes tens of
-seconds, so more envs would leave too few epochs for the buffers to change in 12 minutes."""
+DEMO_RL = {
+    # 2 x 32 envs x 32 steps = 2048 env steps per epoch; with 128 envs (the cpu preset) an epoch
+    # takes minutes on 2 busy cores and 12 minutes would leave too few epochs for the buffers,
+    # the mode switch (epoch > 10) and the Alg. 3 updates (every 5 / 20 epochs) to show.
+    "rl.num_envs": 32,
+    # the preset's 2 minibatches per mini-epoch, for the smaller batch
+    "rl.minibatch_size": 512,
+    # the PPO update dominates an epoch on CPU; 2 passes and a smaller MLP make it ~5x cheaper
+    "rl.mini_epochs": 2,
+    "rl.actor_hidden": [256, 128],
+    "rl.critic_hidden": [256, 128],
+}
+"""Changes to the cpu preset for the demo, each with its reason."""
 
 
 def run_demo(out: Path, budget_s: float, noise: str,
@@ -39,7 +49,7 @@ def run_demo(out: Path, budget_s: float, noise: str,
     noisy = add_noise(clean, noise, seed=0)
     save(clean, out / "example_clean.npz")
     save(noisy, out / "example_noisy.npz")
-    cfg = resolve("cpu", {"rl.num_envs": DEMO_NUM_ENVS, "rl.minibatch_size": DEMO_NUM_ENVS * 32 // 2})
+    cfg = resolve("cpu", DEMO_RL)
     cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=DEMO_EPOCHS))
     folder = create(out / "run", cfg, out / "example_noisy.npz")
     result = recover(build_recovery_problem(noisy, cfg), folder, cfg, budget_s=budget_s, on_progress=on_progress)
