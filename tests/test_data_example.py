@@ -17,7 +17,7 @@ def seq():
 
 
 def test_duration_and_labels(seq):
-    assert 4.0 <= seq.duration <= 6.5
+    assert 4.0 <= seq.duration <= 6.0
     assert seq.fps == 30.0
     held = seq.contact[:, 0]
     assert np.array_equal(seq.contact[:, 0], seq.contact[:, 1])

@@ -16,6 +16,7 @@ from repho.errors import RephoError
 COMMAND_MODULES = (
     "repho.cli.commands_data",
     "repho.cli.commands_example",
+    "repho.cli.commands_scene",
     "repho.cli.commands_train",
     "repho.cli.commands_eval",
     "repho.cli.commands_sim",

@@ -57,7 +57,7 @@ class ExampleConfig:
     """How far the box is carried, metres."""
     carry_steps: int = 3
     """Steps taken while carrying."""
-    step_time: float = 0.5
+    step_time: float = 0.45
     """Seconds per step."""
     squat_time: float = 0.8
     """Seconds to squat down (and to rise again)."""
