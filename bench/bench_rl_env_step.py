@@ -1,0 +1,126 @@
+"""Benchmark: the full RL env step against raw ``mujoco.rollout`` physics on the same scene.
+
+Full step = what the runner pays per control step: policy forward (actor + critic, normaliser),
+``TrackingEnv.step`` (PD targets, physics, observations, rewards, terminations), resets of done
+envs through RSI, and the rollout storage. Raw = ``mujoco.rollout`` on the same compiled scene from
+the same reference states, holding PD targets (``repho.sim.benchmark``), in physics steps. The ratio
+is full physics steps/s over raw physics steps/s (target >= 0.8). It also reports the share of
+wall time spent in the PPO update for a full epoch of the ``cpu`` preset.
+
+Usage: ``PYTHONPATH=src python bench/bench_rl_env_step.py [--envs 256] [--steps 8] [--repeats 2]``.
+Timings keep each kind's best repeat (the machine may be shared). Prints one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+
+import numpy as np
+import torch
+
+from repho.assets.scene import build_scene
+from repho.data.example import generate_example
+from repho.presets import resolve
+from repho.rl.ppo import PPOAgent
+from repho.rl.runner import Runner
+from repho.rl.samplers import UniformStartSampler
+from repho.sim.benchmark import benchmark as raw_benchmark
+from repho.sim.mujoco_cpu import MujocoCPUBackend
+from repho.task.env import TrackingEnv
+from repho.task.reference import build_reference
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--envs", type=int, default=256)
+    parser.add_argument("--steps", type=int, default=8, help="control steps per timed collect (the horizon)")
+    parser.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args()
+
+    torch.manual_seed(0)
+    seq = generate_example()
+    base = resolve("cpu")
+    scene = build_scene(seq, base.scene)
+    reference = build_reference(seq, scene, base.task)
+    t = reference.num_frames
+    states = reference.kinematic_states(np.arange(t), 1)
+    targets = reference.hinge[0].reshape(t, -1).cpu().numpy().astype(np.float64)
+
+    e = args.envs
+    rl = dataclasses.replace(base.rl, num_envs=e, horizon=args.steps, minibatch_size=e * args.steps // 2)
+    env = TrackingEnv(MujocoCPUBackend(scene, e, base.sim), reference, base.task)
+    agent = PPOAgent(env.obs_dim, env.action_dim, rl)
+    runner = Runner(env, agent, UniformStartSampler(states, 0, t - 2), rl)
+    runner.start()
+    runner.collect()  # warm-up
+
+    best_full = best_raw = float("inf")
+    for _ in range(args.repeats):
+        raw = raw_benchmark(scene, states, targets, env_counts=(e,), control_steps=args.steps, repeats=1, cfg=base.sim)[0]
+        best_raw = min(best_raw, 1.0 / raw.raw_physics_steps_per_s)
+        t0 = time.perf_counter()
+        runner.collect()
+        best_full = min(best_full, (time.perf_counter() - t0) / (e * args.steps * base.sim.substeps))
+    full_physics = 1.0 / best_full
+    raw_physics = 1.0 / best_raw
+    breakdown = _breakdown(runner, env)
+
+    # one epoch of the cpu preset: share of wall time in the PPO update
+    cpu = base.rl
+    env_cpu = TrackingEnv(MujocoCPUBackend(scene, cpu.num_envs, base.sim), reference, base.task)
+    agent_cpu = PPOAgent(env_cpu.obs_dim, env_cpu.action_dim, cpu)
+    runner_cpu = Runner(env_cpu, agent_cpu, UniformStartSampler(states, 0, t - 2), cpu)
+    runner_cpu.start()
+    stats = runner_cpu.train_epoch()
+
+    print(json.dumps({
+        "envs": e, "obs_dim": env.obs_dim, "threads": torch.get_num_threads(),
+        "raw_physics_steps_per_s": raw_physics,
+        "full_control_steps_per_s": full_physics / base.sim.substeps,
+        "full_physics_steps_per_s": full_physics,
+        "ratio_full_over_raw": full_physics / raw_physics,
+        "collect_breakdown_share": breakdown,
+        "cpu_preset_epoch": {"num_envs": cpu.num_envs, "horizon": cpu.horizon, "seconds": stats.seconds,
+                             "steps_per_s": stats.steps_per_s, "update_share": stats.update_share},
+    }, indent=2))
+
+
+class _Timed:
+    """Wraps a callable and sums its wall time."""
+
+    def __init__(self, fn):
+        self.fn, self.seconds = fn, 0.0
+
+    def __call__(self, *args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return self.fn(*args, **kwargs)
+        finally:
+            self.seconds += time.perf_counter() - t0
+
+
+def _breakdown(runner: Runner, env: TrackingEnv) -> dict[str, float]:
+    """Shares of one collect's wall time: physics, the rest of env.step, policy, everything else
+    (instruments ``runner`` and ``env`` in place; call it last)."""
+    timers = {
+        "physics": _Timed(env.backend.step), "env_step": _Timed(env.step), "env_reset": _Timed(env.reset),
+        "policy_act": _Timed(runner.agent.act), "policy_value": _Timed(runner.agent.value),
+        "normalizer": _Timed(runner.agent.normalize),
+    }
+    env.backend.step, env.step, env.reset = timers["physics"], timers["env_step"], timers["env_reset"]
+    runner.agent.act, runner.agent.value = timers["policy_act"], timers["policy_value"]
+    runner.agent.normalize = timers["normalizer"]
+    t0 = time.perf_counter()
+    runner.collect()
+    total = time.perf_counter() - t0
+    shares = {k: v.seconds / total for k, v in timers.items()}
+    shares["env_step_without_physics"] = shares.pop("env_step") - shares["physics"]
+    shares["runner_rest"] = 1.0 - sum(shares.values())
+    return shares
+
+
+if __name__ == "__main__":
+    main()
