@@ -36,6 +36,9 @@ from repho.utils.atomic import write_text_atomic
 POLICY = "policy"
 """Name of the single policy in checkpoints written by ``repho train``."""
 
+INIT_POLICIES = (POLICY, "forward")
+"""Policies ``--init`` looks for, in order: a ``repho train`` run's, else a recovery's forward one."""
+
 
 def train(
     problem: TrainingProblem, folder: RunFolder, cfg: RunConfig, resume: bool = False, init: Path | None = None,
@@ -115,9 +118,10 @@ def set_max_epochs(folder: RunFolder, cfg: RunConfig, epochs: int) -> RunConfig:
 def _policy_state(path: Path) -> dict[str, Any]:
     payload = load_checkpoint(path, restore_rng=False)
     agents = payload["agents"]
-    if POLICY not in agents:
-        raise input_error(path, "agents", f"no {POLICY!r} policy (has {sorted(agents)})")
-    return agents[POLICY]
+    for name in INIT_POLICIES:
+        if name in agents:
+            return agents[name]
+    raise input_error(path, "agents", f"no {' or '.join(INIT_POLICIES)} policy (has {sorted(agents)})")
 
 
 def _seed(seed: int) -> None:
