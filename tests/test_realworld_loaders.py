@@ -117,8 +117,10 @@ def write_intertrack(root: Path) -> Path:
     poses, betas, trans, rot, otr = _params()
     pts = trimesh.sample.sample_surface(trimesh.creation.box(extents=(0.4, 0.3, 0.3)), 400, seed=0)[0]
     scale = 1.0 + 0.04 * np.sin(np.arange(T))
-    ck = {"obj_pts_canonical": torch.tensor(pts[None] / np.median(scale)), "obj_rot_axis": torch.tensor(matrix_to_axis_angle(rot)),
-          "obj_trans": torch.tensor(otr), "obj_scale": torch.tensor(scale[:, None]), "poses_hum": torch.tensor(poses),
+    pad = np.zeros((2500 - T, 3))  # InterTrack allocates 2500 rows for the optimised object pose
+    ck = {"obj_pts_canonical": torch.tensor(pts[None] / np.median(scale)),
+          "obj_rot_axis": torch.tensor(np.concatenate([matrix_to_axis_angle(rot), pad])),
+          "obj_trans": torch.tensor(np.concatenate([otr, pad])), "obj_scale": torch.tensor(scale[:, None]), "poses_hum": torch.tensor(poses),
           "betas_hum": torch.tensor(betas[:1]), "transl_smpl": torch.tensor(trans), "cfg": {"note": "not used"}}
     p = root / "intertrack" / "checkpoint-Date03_Sub03_boxtiny_k1.pth"
     p.parent.mkdir(parents=True, exist_ok=True)

@@ -1,8 +1,10 @@
 """InterTrack checkpoints ``checkpoint-<seq>_k<cam>.pth`` (github.com/xiexh20/InterTrack; template-free).
 
 Keys read (``main_hoiopt_smplh.py: save_checkpoint_hoi``): ``obj_pts_canonical`` (1, N, 3) object
-point cloud, per-frame ``obj_rot_axis`` (T, 3) axis-angle (a (T, 3, 3) matrix is also accepted),
-``obj_trans`` (T, 3), ``obj_scale`` (T,) / (T, 1); SMPL-H ``poses_hum`` (T, 156), ``betas_hum``
+point cloud, per-frame ``obj_rot_axis`` (>= T, 3) axis-angle (a (T, 3, 3) matrix is also accepted),
+``obj_trans`` (>= T, 3), ``obj_scale`` (1,) or per frame; InterTrack allocates the optimised
+object parameters for 2500 frames (``init_optimizer``), so the first T rows are used, T being the
+rows of ``poses_hum``. SMPL-H ``poses_hum`` (T, 156), ``betas_hum``
 (1, 10), ``transl_smpl`` (T, 3); optional normalisation terms ``rot_pred`` (T, 3|4, 3|4),
 ``cent_obj_pred`` (T, 3), ``radius_obj_pred`` (T,), ``hum_scale``, ``hum_trans``,
 ``scales_smplh_aligned``, ``centers_smplh_aligned``. Other entries (optimiser states, cfg,
@@ -103,21 +105,25 @@ def convex_hull_mesh(points: np.ndarray, where: Path) -> tuple[np.ndarray, np.nd
     return np.asarray(hull.vertices, dtype=np.float64), np.asarray(hull.faces, dtype=np.int64)
 
 
-def _per_frame(path: Path, ckpt: dict, key: str, t: int, width: int | None) -> np.ndarray | None:
+def _per_frame(path: Path, ckpt: dict, key: str, rows: np.ndarray, width: int | None) -> np.ndarray | None:
+    """Per-frame array ``key`` at the sequence's frames ``rows``: (T,) when ``width`` is None (a
+    single value is broadcast), else (T, width). InterTrack allocates its optimised object
+    parameters for 2500 frames and indexes them by frame, so longer arrays are indexed by ``rows``."""
     if key not in ckpt:
         return None
     a = _numpy(path, ckpt, key)
-    a = a.reshape(t, -1) if a.size == t * (width or 1) else a
+    t, need = rows.size, int(rows.max()) + 1
     if width is None:
         a = a.reshape(-1)
         if a.size == 1:
             return np.full(t, float(a[0]))
-        if a.size != t:
-            raise input_error(path, key, f"has {a.size} values, expected {t} (one per frame)")
-        return a
-    if a.shape != (t, width):
-        raise input_error(path, key, f"shape {a.shape}, expected ({t}, {width})")
-    return a
+        if a.size < need:
+            raise input_error(path, key, f"has {a.size} values, expected one per frame ({need})")
+        return a[rows]
+    a = a.reshape(a.shape[0], -1) if a.ndim >= 2 else a
+    if a.ndim != 2 or a.shape[1] != width or a.shape[0] < need:
+        raise input_error(path, key, f"shape {a.shape}, expected ({need}, {width})")
+    return a[rows]
 
 
 def load_intertrack(path: Path, options: LoadOptions) -> Loaded:
@@ -132,11 +138,12 @@ def load_intertrack(path: Path, options: LoadOptions) -> Loaded:
     if poses.ndim != 2 or poses.shape[1] != 156:
         raise input_error(path, "poses_hum", f"shape {poses.shape}, expected (T, 156)")
     t = poses.shape[0]
+    rows = np.arange(t)
     axis = _numpy(path, ckpt, "obj_rot_axis")
-    if axis.shape == (t, 3):
-        rot = axis_angle_to_matrix(axis)
-    elif axis.shape == (t, 3, 3):
-        rot = axis
+    if axis.ndim == 2 and axis.shape[1] == 3 and axis.shape[0] >= t:
+        rot = axis_angle_to_matrix(axis[:t])
+    elif axis.ndim == 3 and axis.shape[1:] == (3, 3) and axis.shape[0] >= t:
+        rot = axis[:t]
     else:
         raise input_error(path, "obj_rot_axis", f"shape {axis.shape}, expected ({t}, 3) axis-angle or ({t}, 3, 3)")
     if "rot_pred" in ckpt:
@@ -144,21 +151,21 @@ def load_intertrack(path: Path, options: LoadOptions) -> Loaded:
         if rp.ndim != 3 or rp.shape[0] != t or rp.shape[1] < 3 or rp.shape[2] < 3:
             raise input_error(path, "rot_pred", f"shape {rp.shape}, expected ({t}, 3, 3) or ({t}, 4, 4)")
         rot = rot @ rp[:, :3, :3]
-    scale = _per_frame(path, ckpt, "obj_scale", t, None)
-    radius = _per_frame(path, ckpt, "radius_obj_pred", t, None)
+    scale = _per_frame(path, ckpt, "obj_scale", rows, None)
+    radius = _per_frame(path, ckpt, "radius_obj_pred", rows, None)
     if radius is not None:
         scale = scale * 2.0 * radius
-    pos = _per_frame(path, ckpt, "obj_trans", t, 3)
-    cent = _per_frame(path, ckpt, "cent_obj_pred", t, 3)
+    pos = _per_frame(path, ckpt, "obj_trans", rows, 3)
+    cent = _per_frame(path, ckpt, "cent_obj_pred", rows, 3)
     if cent is not None:
         pos = pos + cent
     hs = np.ones(t)
     for key in ("scales_smplh_aligned", "hum_scale"):
-        v = _per_frame(path, ckpt, key, t, None)
+        v = _per_frame(path, ckpt, key, rows, None)
         hs = hs if v is None else hs * v
     off = np.zeros((t, 3))
     for key in ("hum_trans", "centers_smplh_aligned"):
-        v = _per_frame(path, ckpt, key, t, 3)
+        v = _per_frame(path, ckpt, key, rows, 3)
         off = off if v is None else off + v
     pts = _numpy(path, ckpt, "obj_pts_canonical")
     if pts.shape[-1:] != (3,) or pts.size == 0:
@@ -174,7 +181,7 @@ def load_intertrack(path: Path, options: LoadOptions) -> Loaded:
     else:
         verts, faces = None, None
     human = HumanTrack(poses=poses, betas=_numpy(path, ckpt, "betas_hum").reshape(-1)[:10],
-                       trans=_per_frame(path, ckpt, "transl_smpl", t, 3), gender=None, scale=hs, offset=off)
+                       trans=_per_frame(path, ckpt, "transl_smpl", rows, 3), gender=None, scale=hs, offset=off)
     obj = ObjectTrack(name=name, rot=rot, pos=pos, scale=scale, vertices=verts, faces=faces, centre_template=False)
     return build_loaded(path, "intertrack", human, obj, np.ones(t, dtype=bool), FPS, options, warnings)
 
