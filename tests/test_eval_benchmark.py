@@ -69,8 +69,22 @@ def test_benchmark_and_batch_on_one_local_ray(tmp_path):
     assert table["methods"]["kinematic"]["sr_b"] == 100.0
     assert json.loads((out / "table.json").read_text())["methods"]["kinematic"]["sequences"] == 1
     assert "| kinematic | 100.0 | 100.0 |" in (out / "table.md").read_text()
+    assert "| clip | kinematic | 0 | 19 |" in (out / "segments.md").read_text()
     for png in ("methods.png", "clip_errors.png", "clip_contacts.png"):
         assert (out / "plots" / png).stat().st_size > 1000
     row = summary["methods"]["kinematic"]
     assert row["sr_f"] == 100.0 and row["human_cd_cm"] is None  # no ground truth in a batch
     assert (tmp_path / "batch" / "runs" / "kinematic" / "clip" / "metrics.json").is_file()
+
+
+@pytest.mark.slow
+def test_benchmark_all_methods_with_tiny_budgets(tmp_path):
+    from repho.data.example import generate_example
+
+    save(generate_example().slice(60, 90), tmp_path / "ex.npz")
+    plan = _plan(tmp_path, [tmp_path / "ex.npz"], methods=("kinematic", "baseline", "recover"))
+    plan = dataclasses.replace(plan, budget_minutes=0.2)
+    table = benchmark(plan, Resources(cpus_per_job=1, gpus_per_job=0, address=None, local_cpus=2), SMALL)
+    assert set(table["methods"]) == {"kinematic", "baseline", "recover"}
+    for row in table["methods"].values():
+        assert 0.0 <= row["sr_f"] <= 100.0

@@ -6,6 +6,7 @@ evaluations are kept)::
     DIR/inputs/<clip>/gt.npz, noisy.npz    the clean clip and its noisy version (eval/noise.py)
     DIR/runs/<method>/<clip>/               one run folder per (clip, method) + metrics.json, curves.npz
     DIR/table.md, DIR/table.json            Table S.4 widened with 3D and plausibility columns
+    DIR/segments.md                         successful segments per (clip, method), as Table S.5
     DIR/plots/                              bars per method, per-clip error curves and contact timelines
 """
 
@@ -93,7 +94,7 @@ def _evaluation(job: Job, payload: dict[str, Any]) -> SequenceEvaluation:
 
 def write_report(out: Path, methods: tuple[str, ...], jobs: list[Job], payloads: list[dict[str, Any]],
                  fps_of: dict[str, float], title: str) -> dict[str, Any]:
-    """table.md, table.json and plots/ from finished jobs; returns the table.json content."""
+    """table.md, table.json, segments.md and plots/ from finished jobs; returns the table.json content."""
     per_method: dict[str, list[SequenceEvaluation]] = {m: [] for m in methods}
     per_clip: dict[str, dict[str, dict]] = {}
     for job, payload in zip(jobs, payloads):
@@ -110,6 +111,13 @@ def write_report(out: Path, methods: tuple[str, ...], jobs: list[Job], payloads:
     write_text_atomic(Path(out) / "table.md", f"# {title}\n\n" + markdown_table(rows) +
                       "\nSR-B / SR-F: S.6 rules vs each method's input; 3D metrics on successful frames "
                       "(VisTracker protocol); plausibility on all frames (docs/metrics.md).\n")
+    seg_lines = ["| Sequence | Method | Start Frame | End Frame |", "|---|---|---:|---:|"]
+    for job, payload in zip(jobs, payloads):
+        for seg in filter(None, payload["segments"].split(";")):
+            start, end = seg.split("-")
+            seg_lines.append(f"| {job.name} | {job.method} | {start} | {end} |")
+    write_text_atomic(Path(out) / "segments.md", f"# Successful segments (Table S.5 layout)\n\n" +
+                      "\n".join(seg_lines) + "\n")
     plot_dir = Path(out) / "plots"
     plots.plot_method_bars(rows, plot_dir / "methods.png")
     for name, curves in per_clip.items():
