@@ -122,3 +122,16 @@ def test_wrong_shapes_and_garbage_files(tmp_path):
     (tmp_path / "SMPLH_FEMALE.pkl").write_bytes(b"\x80\x04garbage")
     with pytest.raises(RephoError, match="not a readable SMPL-H model file"):
         bm.load_body_model("female", tmp_path)
+
+
+def test_pickle_model_with_sparse_regressor_as_distributed(tmp_path):
+    """SMPL-H .pkl files store J_regressor as a scipy sparse matrix and are read with latin1."""
+    import scipy.sparse
+
+    d = fake_model_dict()
+    d["J_regressor"] = scipy.sparse.csc_matrix(d["J_regressor"])
+    d["posedirs"] = d["posedirs"].astype(np.float16)
+    with open(tmp_path / "SMPLH_MALE.pkl", "wb") as fh:
+        pickle.dump(d, fh, protocol=2)
+    model = bm.load_body_model("male", tmp_path)
+    assert np.allclose(model.skeleton_offsets(np.zeros(10)), DEFAULT_SKELETON_OFFSETS, atol=1e-9)
