@@ -42,3 +42,14 @@ def test_replay_cli_writes_json(tmp_path, capsys):
     assert set(report["first_failure"]) == set(RULES)
     assert 0 < report["frames_until_failure"] <= 12
     assert not (tmp_path / "out" / "replay.mp4").exists()
+
+
+def test_bench_cli_reports_both_rates(capsys):
+    code = main(["bench", "--envs", "2", "--steps", "1", "--repeats", "1", "--threads", "1", "--json"])
+    assert code == 0
+    payload = json.loads(capsys.readouterr().out)
+    (row,) = payload["results"]
+    assert row["num_envs"] == 2
+    for key in ("raw_physics_steps_per_s", "backend_physics_steps_per_s", "ratio", "cpu_ratio"):
+        assert row[key] > 0
+    assert row["backend_physics_steps_per_s"] == 2 * row["backend_control_steps_per_s"]

@@ -94,5 +94,7 @@ def register(app: typer.Typer) -> None:
                 f"E={r.num_envs:4d}  raw rollout {r.raw_physics_steps_per_s:8.0f} physics steps/s   "
                 f"backend {r.backend_control_steps_per_s:7.0f} control steps/s "
                 f"(= {r.backend_physics_steps_per_s:7.0f} physics steps/s)   ratio {r.ratio:.2f}"
+                f"   [per CPU-second: raw {r.raw_physics_steps_per_cpu_s:.0f}, backend "
+                f"{r.backend_physics_steps_per_cpu_s:.0f}, ratio {r.cpu_ratio:.2f}]"
             )
         emit(payload, as_json, lines)

@@ -4,7 +4,8 @@ Both start from the same reference states and hold the same PD targets, so they 
 thing: the raw number is the physics limit on this machine (C threads, no Python per step); the
 backend number is what the tracking env gets per control step (``step`` + ``frame``, 2 physics
 steps each, Table S.1). Timings alternate between the two and keep each one's best repeat, which
-damps the noise of other processes on a shared machine.
+damps the noise of other processes on a shared machine; rates per second of process CPU time are
+reported too (steadier still when other processes compete for the cores).
 """
 
 from __future__ import annotations
@@ -44,6 +45,12 @@ class BenchResult:
     """The same in physics steps (x substeps)."""
     ratio: float
     """backend physics steps/s over raw physics steps/s (target >= 0.9)."""
+    raw_physics_steps_per_cpu_s: float
+    """Raw physics steps per second of process CPU time (all threads)."""
+    backend_physics_steps_per_cpu_s: float
+    """Backend physics steps per second of process CPU time."""
+    cpu_ratio: float
+    """The same ratio on CPU time: steadier than wall time when other processes share the cores."""
 
 
 def _rollout_states(model: mujoco.MjModel, states: np.ndarray) -> np.ndarray:
@@ -93,23 +100,30 @@ def benchmark(
             models = [model] * e
             backend = MujocoCPUBackend(scene, e, cfg)
             torch_targets = torch.from_numpy(np.ascontiguousarray(targets[pick], dtype=np.float32))
-            best_raw = best_backend = float("inf")
+            raw_wall = raw_cpu = back_wall = back_cpu = float("inf")
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 pool.rollout(models, datas, init, ctrl, nstep=nstep, state=out_state, sensordata=out_sensor,
                              skip_checks=True, control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
                              initial_warmstart=None, chunk_size=None)
-                best_raw = min(best_raw, time.perf_counter() - t0)
+                raw_wall = min(raw_wall, time.perf_counter() - t0)
+                raw_cpu = min(raw_cpu, time.process_time() - c0)
                 backend.set_state(np.arange(e), states[pick])
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 for _k in range(control_steps):
                     backend.step(torch_targets)
                     backend.frame()
-                best_backend = min(best_backend, time.perf_counter() - t0)
+                back_wall = min(back_wall, time.perf_counter() - t0)
+                back_cpu = min(back_cpu, time.process_time() - c0)
             backend.close()
-            raw = e * nstep / best_raw
-            ctl = e * control_steps / best_backend
-            results.append(BenchResult(e, raw, ctl, ctl * cfg.substeps, ctl * cfg.substeps / raw))
+            physics = e * nstep
+            raw, ctl = physics / raw_wall, e * control_steps / back_wall
+            results.append(BenchResult(
+                num_envs=e, raw_physics_steps_per_s=raw, backend_control_steps_per_s=ctl,
+                backend_physics_steps_per_s=ctl * cfg.substeps, ratio=ctl * cfg.substeps / raw,
+                raw_physics_steps_per_cpu_s=physics / raw_cpu, backend_physics_steps_per_cpu_s=physics / back_cpu,
+                cpu_ratio=raw_cpu / back_cpu,
+            ))
     finally:
         pool.close()
     return results
