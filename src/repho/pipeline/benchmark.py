@@ -133,6 +133,9 @@ def benchmark(plan: BenchmarkPlan, resources: Resources, cfg: MetricConfig = MET
     if plan.budget_minutes <= 0:
         raise RephoError(f"--budget: must be positive minutes, got {plan.budget_minutes}")
     check_methods(list(plan.methods))
+    missing = [str(c) for c in plan.clips if not Path(c).exists()]
+    if missing:
+        raise RephoError(f"--clips: {missing[0]}: not found" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
     inputs = prepare_inputs(plan)
     jobs = plan_jobs(plan, inputs)
     payloads = run_jobs(jobs, plan.budget_minutes * 60.0, plan.init, plan.preset, resources, cfg, on_done,
