@@ -118,3 +118,12 @@ def test_frame_count_mismatch_is_a_user_error():
     seq = box_sequence(num_frames=30)
     with pytest.raises(RephoError, match="frames"):
         evaluate_sequence(seq, seq, seq.slice(0, 20), cfg=SMALL)
+
+
+def test_invalid_ground_truth_frames_are_not_scored():
+    gt = box_sequence(num_frames=30)
+    valid = np.ones(30, dtype=bool)
+    valid[10:20] = False
+    pred = add_noise(gt, "low", 0)
+    ev = evaluate_sequence(pred, pred, gt.replace(valid=valid), cfg=SMALL)
+    assert np.isnan(ev.curves["mpjpe_cm"][10:20]).all() and not np.isnan(ev.curves["mpjpe_cm"][:10]).any()

@@ -82,9 +82,12 @@ Curves = dict[str, np.ndarray]
 
 def _accuracy(pred: HOISequence, gt: HOISequence | None, surface, obj: MeshSamples, pred_h: np.ndarray,
               pred_pos: np.ndarray, frames: np.ndarray, cfg: MetricConfig) -> tuple[Metrics, Curves]:
-    """3D metrics vs ``gt`` on the successful ``frames`` (VisTracker protocol); all None without gt."""
+    """3D metrics vs ``gt`` on the successful ``frames`` where the ground truth is valid (VisTracker
+    protocol); all None without gt."""
     metrics: Metrics = dict.fromkeys(ACCURACY_KEYS)
     curves: Curves = {}
+    if gt is not None and gt.valid is not None:
+        frames = frames[gt.valid[frames]]  # ground-truth frames filled by interpolation are not scored
     if gt is None or frames.size == 0:
         return metrics, curves
     t = pred.num_frames
