@@ -56,6 +56,15 @@ def test_degenerate_support_keeps_the_fallback_up():
     assert degenerate and np.allclose(n, fallback)
 
 
+def test_support_points_along_a_line_keep_that_line_in_the_plane():
+    """Walking straight: the slope along the walk is observed, only the roll about it comes from the body."""
+    s = np.linspace(0, 2, 40)
+    line = np.stack([s, 1.0 + 0.1 * s, np.full_like(s, 3.0)], 1)  # floor rises 0.1 per metre along x
+    pts = np.concatenate([line, line + [0, 0, 0.15]])
+    n, _, _, degenerate = fit_plane(pts, np.array([0.0, -1.0, 0.0]), CFG, np.array([0.0, -1.0, 0.0]))
+    assert degenerate and abs(n @ (line[-1] - line[0])) < 1e-6
+
+
 def test_foot_support_points_take_the_lower_of_ankle_and_toe():
     j = np.zeros((1, 52, 3))
     j[0, 7] = [0, 0, 0.10]

@@ -190,8 +190,11 @@ def fit_plane(
         return up.copy(), d, inl, True
     centred = sel - sel.mean(0)
     _, sv, vt = np.linalg.svd(centred, full_matrices=False)
-    spread = 4.0 * sv[1] / np.sqrt(sel.shape[0])  # ~ the extent of a uniform spread
-    if spread < cfg.min_spread:
+    spread = 4.0 * sv[:2] / np.sqrt(sel.shape[0])  # ~ the extents of a uniform spread
+    if spread[1] < cfg.min_spread:
+        if spread[0] >= cfg.min_spread:  # points along a line: the plane contains it, only the roll about it is unknown
+            up = up - (up @ vt[0]) * vt[0]
+            up = up / np.linalg.norm(up)
         d, inl = _best_height(points, up, cfg)
         return up.copy(), d, inl, True
     n_ref = vt[2] if vt[2] @ prior_up >= 0 else -vt[2]
