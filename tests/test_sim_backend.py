@@ -127,3 +127,15 @@ def test_exploding_velocity_is_flagged():
     state[0, backend.layout.qvel.start + backend.layout.hinge_dof[5, 0]] = 10 * backend.cfg.max_abs_qvel
     backend.set_state(np.array([2]), state)
     assert backend.frame().finite.tolist() == [True, True, False, True]
+
+
+def test_factory_builds_the_configured_backend():
+    import pytest
+
+    from repho.errors import RephoError
+    from repho.sim.factory import make_backend
+
+    backend = make_backend(example_scene(), 2, SimConfig(num_threads=1))
+    assert isinstance(backend, MujocoCPUBackend) and backend.num_envs == 2
+    with pytest.raises(RephoError, match="unknown backend"):
+        make_backend(example_scene(), 2, SimConfig(backend="nope"))

@@ -9,6 +9,9 @@ from dataclasses import dataclass
 class SimConfig:
     """How the batched simulator steps (the MuJoCo values of Table S.1 live in ``SceneConfig``)."""
 
+    backend: str = "mujoco_cpu"
+    """Which :class:`repho.sim.backend.SimBackend` :func:`repho.sim.factory.make_backend` builds;
+    ``mujoco_cpu`` (native MuJoCo on CPU threads) is the one implemented."""
     substeps: int = 2
     """Table S.1 "Number of substeps" = 2: physics steps (of the scene's timestep, Table S.1 "Sim
     dt" = 1/60 s) per control step, so one control step is Table S.1 "Control dt" = 1/30 s."""
