@@ -79,3 +79,17 @@ def test_cli_registers_recover_and_demo():
     out = CliRunner().invoke(app, ["recover", "--help"])
     assert out.exit_code == 0 and "--no-adaptive-sampling" in out.output and "--forward-only" in out.output
     assert CliRunner().invoke(app, ["demo", "--help"]).exit_code == 0
+
+
+def test_init_policy_from_train_or_recover_checkpoints(tmp_path):
+    from repho.errors import RephoError
+    from repho.pipeline.recover import initial_policy
+    from repho.rl.checkpoint import save_checkpoint
+
+    save_checkpoint(tmp_path / "train.pt", {"policy": {"w": 1}}, {}, {})
+    save_checkpoint(tmp_path / "recover.pt", {"forward": {"w": 2}, "backward": {"w": 3}}, {}, {})
+    save_checkpoint(tmp_path / "other.pt", {"x": {}}, {}, {})
+    assert initial_policy(tmp_path / "train.pt") == {"w": 1}
+    assert initial_policy(tmp_path / "recover.pt") == {"w": 2}
+    with pytest.raises(RephoError, match="agents"):
+        initial_policy(tmp_path / "other.pt")
