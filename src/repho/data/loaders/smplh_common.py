@@ -113,16 +113,24 @@ def _resolve_mesh(path: Path, obj: ObjectTrack, options: LoadOptions, warnings: 
                                   "dataset's objects/ (BEHAVE) or objs/ (InterCap) folder above the input")
 
 
-def build_loaded(
-    path: Path, fmt: str, human: HumanTrack, obj: ObjectTrack, valid: np.ndarray, fps: float,
-    options: LoadOptions, warnings: list[str] | None = None, cfg: RealWorldConfig = RealWorldConfig(),
-    prior_up: np.ndarray | None = None,
-) -> Loaded:
-    """Convert one camera-frame sequence to a validated HOISequence (see the module docstring).
+@dataclass
+class _Frames:
+    """Checked per-frame arrays of one input (input frame; invalid frames filled)."""
 
-    ``prior_up`` is the expected up direction of the input frame (default: camera -y).
-    """
-    warnings = list(warnings or [])
+    poses: np.ndarray
+    trans: np.ndarray
+    betas: np.ndarray
+    rot: np.ndarray
+    pos: np.ndarray
+    valid: np.ndarray
+    scale: np.ndarray
+    offset: np.ndarray
+    pelvis: np.ndarray | None
+
+
+def _checked_frames(path: Path, human: HumanTrack, obj: ObjectTrack, valid: np.ndarray,
+                    warnings: list[str]) -> _Frames:
+    """Shapes, frame counts and finiteness (valid frames) checked; invalid frames interpolated."""
     poses = bm.require_pose_shapes(path, human.poses)
     t = poses.shape[0]
     if t < 2:
@@ -149,49 +157,62 @@ def build_loaded(
         per_frame["object scale"] = np.asarray(obj.scale, dtype=np.float64).reshape(-1)
     _check_frames(path, per_frame, t)
     _check_finite(path, {"poses": poses, **{k: v for k, v in per_frame.items() if k != "valid"}}, valid)
-
     n_missing = int((~valid).sum())
     if n_missing:
         warnings.append(f"{n_missing} of {t} frames have no reconstruction (first: frame "
                         f"{int(np.flatnonzero(~valid)[0])}); filled by interpolation and marked invalid")
-        aa = fill_axis_angles(np.nan_to_num(poses.reshape(t, 52, 3)), valid)
-        poses = aa.reshape(t, 156)
+        poses = fill_axis_angles(np.nan_to_num(poses.reshape(t, 52, 3)), valid).reshape(t, 156)
         trans = fill_positions(np.nan_to_num(trans), valid)
         rot = fill_rotations(np.where(np.isfinite(rot), rot, np.eye(3)), valid)
         pos = fill_positions(np.nan_to_num(pos), valid)
-    rot = orthonormalize(rot)
-    h_scale = None if human.scale is None else fill_positions(np.asarray(human.scale, float).reshape(t), valid)
-    h_offset = None if human.offset is None else fill_positions(np.asarray(human.offset, float), valid)
+
+    def filled(x, shape):
+        return np.zeros(shape) if x is None else fill_positions(np.nan_to_num(np.asarray(x, float).reshape(shape)), valid)
+
+    return _Frames(
+        poses=poses, trans=trans, betas=betas, rot=orthonormalize(rot), pos=pos, valid=valid,
+        scale=np.ones(t) if human.scale is None else filled(human.scale, (t,)), offset=filled(human.offset, (t, 3)),
+        pelvis=None if human.pelvis is None else filled(human.pelvis, (t, 3)),
+    )
+
+
+def build_loaded(
+    path: Path, fmt: str, human: HumanTrack, obj: ObjectTrack, valid: np.ndarray, fps: float,
+    options: LoadOptions, warnings: list[str] | None = None, cfg: RealWorldConfig = RealWorldConfig(),
+    prior_up: np.ndarray | None = None,
+) -> Loaded:
+    """Convert one camera-frame sequence to a validated HOISequence (see the module docstring).
+
+    ``prior_up`` is the expected up direction of the input frame (default: camera -y).
+    """
+    warnings = list(warnings or [])
+    fr = _checked_frames(path, human, obj, valid, warnings)
+    valid, s, c = fr.valid, fr.scale, fr.offset
 
     verts, faces = _resolve_mesh(path, obj, options, warnings)
     try:
         o_scale = _fixed_scale(None if obj.scale is None else np.asarray(obj.scale, float)[valid],
                                "object scale", cfg, warnings)
-        hs = _fixed_scale(None if h_scale is None else h_scale[valid], "human scale", cfg, warnings)
+        hs = _fixed_scale(None if human.scale is None else s[valid], "human scale", cfg, warnings)
     except ValueError as exc:
         raise input_error(path, str(exc), "non-positive scale") from None
     verts = verts * o_scale
 
-    beta = betas[valid].mean(0)
-    if np.abs(betas[valid] - beta).max() > cfg.beta_spread_warn:
+    beta = fr.betas[valid].mean(0)
+    if np.abs(fr.betas[valid] - beta).max() > cfg.beta_spread_warn:
         warnings.append("betas vary per frame; the skeleton uses their mean over valid frames")
     gender = human.gender
     if gender is None:
         gender = cfg.default_gender
         warnings.append(f"the input names no gender; using the {gender} SMPL-H model")
     model = bm.load_body_model(gender, options.body_models)
-    root_in, local = bm.smpl_pose_to_repho(poses)
-    s = np.ones(t) if h_scale is None else h_scale
-    c = np.zeros((t, 3)) if h_offset is None else h_offset
-    if model is not None:
+    root_in, local = bm.smpl_pose_to_repho(fr.poses)
+    if model is not None:  # S.1: the humanoid skeleton is instantiated from the SMPL-H shape beta
         offsets = model.skeleton_offsets(beta)
-        pelvis = s[:, None] * (model.rest_joints(beta)[0] + trans) + c
+        pelvis = s[:, None] * (model.rest_joints(beta)[0] + fr.trans) + c
     else:
         offsets = DEFAULT_SKELETON_OFFSETS.copy()
-        if human.pelvis is not None:
-            pelvis = fill_positions(np.nan_to_num(np.asarray(human.pelvis, float)), valid)
-        else:
-            pelvis = s[:, None] * (bm.APPROX_PELVIS_REST + trans) + c
+        pelvis = fr.pelvis if fr.pelvis is not None else s[:, None] * (bm.APPROX_PELVIS_REST + fr.trans) + c
         warnings.append(f"no SMPL-H model (--body-models / ${bm.ENV_VAR}): using the built-in default "
                         "skeleton, bone lengths are approximate")
     offsets = offsets * hs
@@ -199,23 +220,24 @@ def build_loaded(
     local_in[:, 0] = matrix_to_axis_angle(root_in)
     joints_in, _ = forward_kinematics(pelvis, local_in, offsets)
     step = max(1, verts.shape[0] // GROUND_VERTEX_SUBSAMPLE)
-    obj_in = np.einsum("tij,vj->tvi", rot, verts[::step]) + pos[:, None]
+    obj_in = np.einsum("tij,vj->tvi", fr.rot, verts[::step]) + fr.pos[:, None]
     ground = estimate_ground(joints_in, obj_in, cfg.ground, options.up_axis, options.ground_height, prior_up)
     warnings.append(ground.summary())
 
     if model is not None:  # S.2: hand vertices (skinning argmax) within 1 cm of the object mesh
         left, right = model.hand_vertex_ids()
-        v = model.vertices_subset(np.concatenate([left, right]), poses, beta, trans) * s[:, None, None] + c[:, None]
-        contact = hand_contact_labels(v[:, :left.size], v[:, left.size:], rot, pos, verts, faces,
+        v = model.vertices_subset(np.concatenate([left, right]), fr.poses, beta, fr.trans)
+        v = v * s[:, None, None] + c[:, None]
+        contact = hand_contact_labels(v[:, :left.size], v[:, left.size:], fr.rot, fr.pos, verts, faces,
                                       cfg.contact_threshold)
     else:
-        contact, note = hand_contact_from_joints(joints_in, rot, pos, verts, faces, cfg.contact_threshold)
+        contact, note = hand_contact_from_joints(joints_in, fr.rot, fr.pos, verts, faces, cfg.contact_threshold)
         warnings.append(note)
 
     local[:, 0] = matrix_to_axis_angle(ground.apply_rotations(root_in))
     seq = HOISequence(
         fps=float(fps), skeleton_offsets=offsets, root_pos=ground.apply_points(pelvis), joint_rot=local,
-        object_name=obj.name, object_pos=ground.apply_points(pos), object_rot=ground.apply_rotations(rot),
+        object_name=obj.name, object_pos=ground.apply_points(fr.pos), object_rot=ground.apply_rotations(fr.rot),
         object_vertices=verts, object_faces=np.asarray(faces, dtype=np.int64), betas=beta, gender=gender,
         contact=contact, valid=valid.copy(), source=str(path),
     )
