@@ -66,3 +66,16 @@ def test_cli_writes_native_file(tmp_path, capsys):
     assert main(["example", "--out", str(out)]) == 0
     seq = load(out)
     assert seq.object_name == "box" and seq.contact is not None
+
+
+def test_no_hand_joint_inside_the_box_while_holding(seq):
+    pos = seq.joint_positions()
+    half_width = 0.5 * (seq.object_vertices[:, 1].max() - seq.object_vertices[:, 1].min())
+    held = seq.contact[:, 0]
+    local = np.einsum("tji,tkj->tki", seq.object_rot[held], pos[held] - seq.object_pos[held, None])
+    left = [J["L_Wrist"]] + list(range(22, 37))
+    right = [J["R_Wrist"]] + list(range(37, 52))
+    assert local[:, left, 1].min() >= half_width + 0.005
+    assert local[:, right, 1].max() <= -(half_width + 0.005)
+    # ... and the nearest one touches (within the 1 cm contact distance of S.2 plus a finger radius).
+    assert local[:, left, 1].min() <= half_width + 0.02

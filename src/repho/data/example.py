@@ -77,8 +77,8 @@ class ExampleConfig:
     """Pelvis lowering while walking so the stance leg can reach the ground."""
     step_height: float = 0.07
     """Apex of the swing foot above its planted height, metres."""
-    palm_gap: float = 0.012
-    """Distance from the wrist joint to the palm surface along the palm normal, metres."""
+    palm_clearance: float = 0.01
+    """Distance from the box face to the hand joint nearest to it while holding (finger radius), metres."""
 
     def perturbed(self) -> ExampleConfig:
         """This config with the seed's small perturbations applied (identity for seed 0)."""
@@ -105,7 +105,7 @@ class ExampleConfig:
             squat_lean=self.squat_lean,
             walk_pelvis_drop=self.walk_pelvis_drop,
             step_height=self.step_height,
-            palm_gap=self.palm_gap,
+            palm_clearance=self.palm_clearance,
         )
 
 
@@ -252,6 +252,8 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
     lean = cfg.squat_lean * squat
     local = np.zeros((n, NUM_JOINTS, 3, 3))
     local[:] = np.eye(3)
+    for joint, rot in _flat_hand_rotations().items():
+        local[:, joint] = rot
     root_pitch = 0.8 * lean
     for k in range(n):
         local[k, 0] = Rotation.from_rotvec([0.0, root_pitch[k], 0.0]).as_matrix()
@@ -370,18 +372,58 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
     )
 
 
+FINGER_CHAINS = tuple(
+    tuple(J[f"{side}_{finger}{k}"] for k in (1, 2, 3))
+    for side in ("L", "R")
+    for finger in ("Index", "Middle", "Pinky", "Ring", "Thumb")
+)
+"""(joint1, joint2, joint3) of every finger, SMPL-H indices."""
+
+
+def _flat_hand_rotations() -> dict[int, np.ndarray]:
+    """Local rotations of finger joints 1 and 2 that straighten each finger into the palm plane.
+
+    The default skeleton's fingers curl towards the palm side (-z in the rest pose); holding a box
+    face with curled fingers would put them inside the box. Each segment is turned by the smallest
+    rotation that removes its z component (hand frame = rest frame, palm normal -z).
+    """
+    offsets = DEFAULT_SKELETON_OFFSETS
+    out: dict[int, np.ndarray] = {}
+    for j1, j2, j3 in FINGER_CHAINS:
+        seg2 = offsets[j2]
+        g1 = _rot_between(seg2, seg2 * [1.0, 1.0, 0.0])
+        seg3 = g1 @ offsets[j3]
+        g2 = _rot_between(seg3, seg3 * [1.0, 1.0, 0.0]) @ g1
+        out[j1] = g1
+        out[j2] = g1.T @ g2
+    return out
+
+
+def _palm_depth(side: int) -> float:
+    """How far the deepest joint of a flat hand lies on the palm side of the wrist (rest frame, m)."""
+    local = np.tile(np.eye(3), (1, NUM_JOINTS, 1, 1))
+    for joint, rot in _flat_hand_rotations().items():
+        local[0, joint] = rot
+    pos, _ = forward_kinematics(np.zeros((1, 3)), matrix_to_axis_angle(local), DEFAULT_SKELETON_OFFSETS)
+    wrist = J["L_Wrist"] if side == 0 else J["R_Wrist"]
+    hand = [j for chain in FINGER_CHAINS[5 * side : 5 * side + 5] for j in chain]
+    return float(np.max(pos[0, wrist, 2] - pos[0, hand, 2]))
+
+
 def _wrist_on_face(side: int, cfg: ExampleConfig) -> tuple[np.ndarray, np.ndarray]:
     """(offset of the wrist from the box centre, world hand rotation) while holding with ``side``.
 
-    The hand points forward (+x) with its palm normal towards the box centre; the palm centre (half
-    way from the wrist to the middle knuckle) sits ``palm_gap`` outside the side face.
+    The flat hand points forward (+x) with its palm normal towards the box centre; its deepest joint
+    sits ``palm_clearance`` outside the side face, and the palm centre (half way from the wrist to
+    the middle knuckle) is level with the box centre.
     """
     sign = 1.0 if side == 0 else -1.0
     wrist, middle = (J["L_Wrist"], J["L_Middle1"]) if side == 0 else (J["R_Wrist"], J["R_Middle1"])
     rest_pos, _ = forward_kinematics(np.zeros((1, 3)), np.zeros((1, NUM_JOINTS, 3)), DEFAULT_SKELETON_OFFSETS)
     along = rest_pos[0, middle] - rest_pos[0, wrist]
     r_hand = Rotation.align_vectors([[1.0, 0.0, 0.0], [0.0, -sign, 0.0]], [along, [0.0, 0.0, -1.0]])[0].as_matrix()
-    offset = np.array([0.0, sign * (0.5 * cfg.box_size[1] + cfg.palm_gap), 0.0]) - 0.5 * (r_hand @ along)
+    lateral = 0.5 * cfg.box_size[1] + cfg.palm_clearance + _palm_depth(side)
+    offset = np.array([0.0, sign * lateral, 0.0]) - 0.5 * (r_hand @ along) * [1.0, 0.0, 1.0]
     return offset, r_hand
 
 
