@@ -24,6 +24,7 @@ joint positions in the input frame.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import os
 import pickle
@@ -224,7 +225,18 @@ def load_body_model(gender: str, folder: Path | None) -> BodyModel | None:
 
 
 def read_body_model(path: Path, gender: str) -> BodyModel:
-    """Read and check one SMPL-H file, then build the smplx layer; RephoError on any problem."""
+    """Read and check one SMPL-H file, then build the smplx layer; RephoError on any problem.
+
+    Models are cached per (file, modification time, gender): a batch over many sequences reads
+    each file once.
+    """
+    path = Path(path)
+    return _read_cached(str(path.resolve()), path.stat().st_mtime_ns, gender)
+
+
+@functools.lru_cache(maxsize=4)
+def _read_cached(path_str: str, mtime_ns: int, gender: str) -> BodyModel:
+    path = Path(path_str)
     data = _read_model_dict(path)
     missing = [k for k in REQUIRED_MODEL_KEYS if k not in data]
     if missing:
