@@ -32,7 +32,7 @@ from repho.data.loaders.intercap import intercap_gender
 from repho.data.loaders.object_template import find_template, object_name_from_sequence
 from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, register
 from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
-from repho.data.loaders.vistracker import read_pickle
+from repho.data.loaders.vistracker import gender_text, read_pickle
 from repho.data.rotations import axis_angle_to_matrix
 from repho.errors import input_error
 
@@ -93,7 +93,7 @@ def _gridded(idx: np.ndarray, arrays: dict[str, np.ndarray]) -> tuple[dict[str, 
 
 
 def _object_name(path: Path, info: dict, options: LoadOptions) -> str:
-    name = info.get("cat") or object_name_from_sequence(path.name)
+    name = str(info["cat"]) if "cat" in info else object_name_from_sequence(path.name)
     if name is None:
         if options.object_mesh is None:
             raise input_error(path / "info.json", "cat", "missing and the sequence name names no object; give --object-mesh")
@@ -168,7 +168,7 @@ def _npz(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray, str | None, int
     arrays["angles"][oi], arrays["obj_trans"][oi] = o["angles"], o["trans"]
     arrays["paired"] = np.full((n, 1), np.nan)
     arrays["paired"][np.intersect1d(hi, oi)] = 1.0
-    gender = str(s["gender"]) if "gender" in s else None
+    gender = gender_text(s["gender"]) if "gender" in s else None
     return arrays, times, gender, int(n - np.intersect1d(hi, oi).size)
 
 
@@ -194,10 +194,9 @@ def load_behave(path: Path, options: LoadOptions) -> Loaded:
     angles = np.nan_to_num(g["angles"])
     rot = axis_angle_to_matrix(angles)
     rot[~valid] = np.nan
-    gender = info.get("gender") or npz_gender or intercap_gender(path.name)
+    gender = gender_text(info["gender"]) if "gender" in info else npz_gender or intercap_gender(path.name)
     name = _object_name(path, info, options)
-    human = HumanTrack(poses=g["poses"], betas=g["betas"], trans=g["trans"],
-                       gender=str(gender) if gender is not None else None)
+    human = HumanTrack(poses=g["poses"], betas=g["betas"], trans=g["trans"], gender=gender)
     obj = ObjectTrack(name=name, rot=rot, pos=g["obj_trans"], template_path=find_template(name, path))
     notes[0] += f" at {fps:.3g} fps"
     if fps < MIN_TRACKING_FPS:

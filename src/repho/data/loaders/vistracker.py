@@ -87,6 +87,22 @@ def _array(path: Path, data: dict, key: str, shape_tail: tuple[int, ...]) -> np.
     return arr
 
 
+def _floats(path: Path, data: dict, key: str) -> np.ndarray:
+    try:
+        return np.asarray(data[key], dtype=np.float64)
+    except (TypeError, ValueError):
+        raise input_error(path, key, "is not a numeric array") from None
+
+
+def gender_text(value) -> str | None:
+    """A stored gender (str, bytes, 0-d array) -> lower-case str, None when absent."""
+    if value is None:
+        return None
+    value = value.item() if isinstance(value, np.ndarray) else value
+    value = value.decode() if isinstance(value, bytes) else value
+    return str(value).strip().lower()
+
+
 def _template(path: Path, name: str | None, options: LoadOptions) -> tuple[str, Path | None]:
     if name is None:
         if options.object_mesh is None:
@@ -125,10 +141,10 @@ def load_packed(path: Path, options: LoadOptions) -> Loaded:
     valid = np.asarray(data["recon_exist"], dtype=bool).reshape(-1) if "recon_exist" in data else np.ones(t, bool)
     if valid.shape[0] != t:
         raise input_error(path, "recon_exist", f"has {valid.shape[0]} frames but poses has {t}")
-    gender = str(data["gender"]).lower() if "gender" in data and data["gender"] is not None else None
     human = HumanTrack(
-        poses=poses, betas=np.asarray(data["betas"], dtype=np.float64), trans=np.asarray(data["trans"], float),
-        gender=gender, pelvis=np.asarray(data["root_joints"], float) if "root_joints" in data else None,
+        poses=poses, betas=_floats(path, data, "betas"), trans=_floats(path, data, "trans"),
+        gender=gender_text(data["gender"]) if "gender" in data else None,
+        pelvis=_floats(path, data, "root_joints") if "root_joints" in data else None,
     )
     name, tpl = _template(path, object_name_from_sequence(sequence_name(path)), options)
     obj = ObjectTrack(
