@@ -134,3 +134,13 @@ def test_joint_object_distance_matches_brute_force_far_from_origin():
     joints = pts[:, :52] + torch.tensor([0.004, 0.0, 0.0])  # 4 mm from a point (or closer)
     brute = torch.cdist(joints.double(), pts.double()).amin(dim=-1)
     torch.testing.assert_close(joint_object_distance(joints, pts).double(), brute, atol=2e-5, rtol=0)
+
+
+def test_config_rejects_unknown_modes():
+    from repho.errors import RephoError
+    from repho.task.config import ActionConfig, ObservationConfig
+
+    for make in (lambda: RewardConfig(combination="max"), lambda: RewardConfig(joint_reduction="median"),
+                 lambda: ActionConfig(mode="torque"), lambda: ObservationConfig(future_offsets=(0, 16))):
+        with pytest.raises(RephoError):
+            make()

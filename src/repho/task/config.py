@@ -173,6 +173,11 @@ class TaskConfig:
     when contact points are taken from a simulated state."""
     distance_field: DistanceFieldConfig = dataclasses.field(default_factory=DistanceFieldConfig)
     """The precomputed object distance field giving the per-joint distances d of Eq. 11."""
+    torch_threads: int = 1
+    """Torch intra-op threads while the env steps or resets (restored afterwards; 0 = leave torch's
+    setting alone). 1 because the env's tensors are small (E x 52 x 3) and on 2 cores extra torch
+    threads fight the physics worker threads: measured at 256 envs on a busy 2-core machine, env /
+    raw-physics throughput 0.71 with 1 thread, 0.21 with 2."""
 
     @classmethod
     def paper(cls) -> TaskConfig:

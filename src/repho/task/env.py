@@ -15,6 +15,7 @@ the failing step and its actions are saved there as a replayable ``.npz``.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,6 +90,10 @@ class TrackingEnv:
         ``direction`` is +1 (forward) or -1 (backward), one int or (n,). Returns their (n, obs_dim)
         observations.
         """
+        with _torch_threads(self.cfg.torch_threads, self.device):
+            return self._reset(env_ids, frames, states, direction)
+
+    def _reset(self, env_ids, frames, states, direction) -> torch.Tensor:
         ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
         states = np.asarray(states, dtype=np.float64)
         dirs = np.broadcast_to(np.asarray(direction, dtype=np.int64), ids.shape)
@@ -112,6 +117,10 @@ class TrackingEnv:
     # ------------------------------------------------------------------------------ step
     def step(self, actions: torch.Tensor) -> StepOut:
         """Advance all envs one control step with ``actions (E, 153)``."""
+        with _torch_threads(self.cfg.torch_threads, self.device):
+            return self._step(actions)
+
+    def _step(self, actions: torch.Tensor) -> StepOut:
         # 1. actions -> PD targets, physics
         targets = self._pd_targets(actions)
         state_before, frame_before = self._state, self.frame
@@ -230,3 +239,16 @@ class TrackingEnv:
                     frame=frame_before.cpu().numpy()[ids], direction=self.direction.cpu().numpy()[ids],
                 )
 
+
+@contextlib.contextmanager
+def _torch_threads(threads: int, device: torch.device):
+    """Run the body with ``threads`` torch intra-op threads on CPU (0: unchanged), then restore."""
+    if threads <= 0 or device.type != "cpu":
+        yield
+        return
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
