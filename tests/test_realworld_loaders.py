@@ -203,6 +203,30 @@ def test_vistracker_ground_truth_pack_with_axis_angle_objects(root, tmp_path):
     _assert_standing(loaded.sequence, tol=0.03)
 
 
+def test_intercap_pca_hands_decoded_with_the_smplx_hand_basis(root, tmp_path):
+    from repho.data.body_model import SMPL_TO_REPHO
+
+    models = write_fake_models(tmp_path / "models")
+    rng = np.random.default_rng(5)
+    basis = {k: rng.normal(0, 0.1, (45, 45) if "comp" in k else 45)
+             for k in ("hands_componentsl", "hands_meanl", "hands_componentsr", "hands_meanr")}
+    np.savez(models / "SMPLX_FEMALE.npz", **basis)
+    poses, betas, trans, rot, otr = _params()
+    pca = rng.normal(0, 1, (T, 12))
+    frames = [{"global_orient": poses[i, :3], "body_pose": poses[i, 3:66], "left_hand_pose": pca[i],
+               "right_hand_pose": np.zeros(12), "betas": betas[i], "transl": trans[i],
+               "ob_pose": matrix_to_axis_angle(rot[i]), "ob_trans": otr[i]} for i in range(T)]
+    res = write_pickle(tmp_path / "Res" / "03" / "01" / "Seg_0" / "res.pkl", frames)
+    mesh = LoadOptions(object_mesh=root / "objs" / "01.ply")
+    flat = load_sequence(res, options=mesh)
+    assert np.allclose(flat.sequence.joint_rot[:, 22:], 0.0) and any("hands set flat" in w for w in flat.warnings)
+    decoded = load_sequence(res, options=LoadOptions(object_mesh=root / "objs" / "01.ply", body_models=models))
+    assert any("decoded with the SMPL-X hand basis" in w for w in decoded.warnings)
+    want = (pca @ basis["hands_componentsl"][:12] + basis["hands_meanl"]).reshape(T, 15, 3) @ SMPL_TO_REPHO.T
+    assert np.allclose(decoded.sequence.joint_rot[:, 22:37], want, atol=1e-9)
+    assert np.allclose(decoded.sequence.joint_rot[:, 37:52], basis["hands_meanr"].reshape(15, 3) @ SMPL_TO_REPHO.T)
+
+
 def test_intercap_repackaged_in_behave_layout(root):
     """VisTracker / InterTrack's BEHAVE-style InterCap folders: no info.json, object and gender from the name."""
     poses, betas, trans, rot, otr = _params()

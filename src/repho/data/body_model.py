@@ -307,3 +307,31 @@ def require_pose_shapes(path: Path | str, poses: np.ndarray, key: str = "poses")
         raise input_error(path, key, f"shape {arr.shape}, expected (T, {POSE_DIM}) SMPL-H axis-angle")
     return arr
 
+
+def find_smplx_file(gender: str, folder: Path) -> Path | None:
+    """``SMPLX_<GENDER>.npz`` / ``.pkl`` in ``folder`` or its ``smplx/`` sub-folder, or None."""
+    g = gender.upper()
+    for base in (folder, folder / "smplx", folder / "SMPLX"):
+        for ext in ("npz", "pkl"):
+            if (base / f"SMPLX_{g}.{ext}").is_file():
+                return base / f"SMPLX_{g}.{ext}"
+    return None
+
+
+def smplx_hand_basis(gender: str, folder: Path | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """SMPL-X hand PCA bases and means (left components (K, 45), left mean (45,), right, right mean)
+    from the SMPL-X model beside the SMPL-H files, or None when there is none."""
+    folder = model_folder(folder)
+    path = None if folder is None else find_smplx_file(gender, folder)
+    if path is None:
+        return None
+    data = _read_model_dict(path)
+    keys = ("hands_componentsl", "hands_meanl", "hands_componentsr", "hands_meanr")
+    for k in keys:
+        if k not in data:
+            raise input_error(path, k, "missing from the SMPL-X model file")
+    out = tuple(np.asarray(data[k], dtype=np.float64) for k in keys)
+    if out[0].ndim != 2 or out[0].shape[1] != 45 or out[2].shape != out[0].shape or out[1].shape != (45,):
+        raise input_error(path, "hands_componentsl", f"shape {out[0].shape}, expected (K, 45)")
+    return out
+

@@ -11,7 +11,9 @@ key names are read tolerantly).
 
 SMPL-X -> SMPL-H joint set: joints 0-21 are the same; SMPL-X's jaw and eyes (22-24) and the face
 expression are dropped; SMPL-X hand joints 25-54 become SMPL-H 22-51 (same finger order). PCA hand
-poses cannot be decoded without the SMPL-X model and are dropped (flat hands, warned). SMPL-X
+poses (StackFLOW builds SMPL-X with 12 components) are decoded with the hand basis of
+``SMPLX_<GENDER>.npz/.pkl`` when it is in the ``--body-models`` folder (``full = pca @ components +
+mean``, smplx's default ``flat_hand_mean=False``), else dropped (flat hands, warned). SMPL-X
 ``betas`` are applied to the SMPL-H model (a different shape space: bone lengths approximate, warned).
 The fits are in InterCap's capture frame; camera k0 sees it through
 ``Data/calibration_third/Color.json`` (``R`` rotation vector, ``T``: ``p_cam = R p + T``). When that
@@ -29,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from repho.data import body_model as bm
 from repho.data.loaders.object_template import INTERCAP_OBJECTS, SEARCH_LEVELS, find_template
 from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, register
 from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
@@ -95,7 +98,7 @@ def load_intercap(path: Path, options: LoadOptions) -> Loaded:
     t = len(data)
     poses, betas, trans = np.zeros((t, 156)), np.zeros((t, 10)), np.zeros((t, 3))
     rot, otr = np.zeros((t, 3, 3)), np.zeros((t, 3))
-    pca_hands = False
+    pca: dict[str, dict[int, np.ndarray]] = {"left_hand_pose": {}, "right_hand_pose": {}}
     for i, fr in enumerate(data):
         where = f"{path}: frame {i}"
         if not isinstance(fr, dict):
@@ -108,7 +111,7 @@ def load_intercap(path: Path, options: LoadOptions) -> Loaded:
                 if h.size == 45:
                     poses[i, sl] = h
                 else:
-                    pca_hands = True
+                    pca[side][i] = h
         b = _vec(fr, "betas", (10, 11, 16, 20, 300), where)
         betas[i] = b[:10]
         trans[i] = _vec(fr, "transl", 3, where)
@@ -116,8 +119,6 @@ def load_intercap(path: Path, options: LoadOptions) -> Loaded:
         otr[i] = _vec(fr, "ob_trans", 3, where)
     warnings = ["InterCap SMPL-X mapped to SMPL-H: jaw, eye and expression parameters dropped; SMPL-X "
                 "betas used with the SMPL-H model (bone lengths approximate)"]
-    if pca_hands:
-        warnings.append("hand poses are PCA components (needs the SMPL-X model): hands set flat")
     parts = path.parts
     obj_id = parts[-3] if len(parts) >= 3 and parts[-3] in INTERCAP_OBJECTS else None
     if obj_id is None and options.object_mesh is None:
@@ -127,6 +128,20 @@ def load_intercap(path: Path, options: LoadOptions) -> Loaded:
     gender = None
     if len(parts) >= 4 and re.fullmatch(r"\d{1,2}", parts[-4]):
         gender = "male" if f"{int(parts[-4]):02d}" in MALE_SUBJECTS else "female"
+    if pca["left_hand_pose"] or pca["right_hand_pose"]:
+        basis = bm.smplx_hand_basis(gender or "male", options.body_models)
+        if basis is None:
+            warnings.append("hand poses are PCA components and no SMPLX_<GENDER> model is in --body-models: "
+                            "hands set flat")
+        else:  # full = pca @ components[:K] + mean, as smplx.SMPLX(use_pca=True, flat_hand_mean=False)
+            for side, sl, comps, mean in (("left_hand_pose", slice(66, 111), basis[0], basis[1]),
+                                          ("right_hand_pose", slice(111, 156), basis[2], basis[3])):
+                for i, h in pca[side].items():
+                    if h.size > comps.shape[0]:
+                        raise input_error(f"{path}: frame {i}", side, f"{h.size} PCA components but the SMPL-X "
+                                                                      f"model has {comps.shape[0]}")
+                    poses[i, sl] = h @ comps[: h.size] + mean
+            warnings.append("PCA hand poses decoded with the SMPL-X hand basis")
     up, cal = camera_prior_up(path)
     if cal is not None:
         warnings.append(f"prior up direction from camera k0 ({cal})")
