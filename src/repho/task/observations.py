@@ -43,7 +43,7 @@ import torch
 
 from repho.task.config import ObservationConfig
 from repho.task.distance_field import DistanceField
-from repho.task.torch_rotations import heading_matrix_inv, matrix_to_6d, quat_to_matrix
+from repho.task.torch_rotations import heading_matrix_inv, quat_to_matrix
 
 CURRENT_FEATURES: tuple[tuple[str, int], ...] = (
     ("root_height", 1), ("body_pos", 153), ("body_rot", 312), ("body_linvel", 156), ("body_angvel", 156),
@@ -142,9 +142,16 @@ def _rotate(h: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     return torch.matmul(flat, h.transpose(1, 2)).reshape(v.shape)
 
 
+def _six_d(cols: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 2) first two matrix columns -> (..., 6) = 6D(R) (column 0 then column 1).
+
+    Only those two columns are ever multiplied out: 6D(A @ R) = A @ R[:, :2]."""
+    return cols.transpose(-1, -2).reshape(cols.shape[:-2] + (6,))
+
+
 def _rotate_mat(h: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
-    """(E, 3, 3) heading inverse applied to (E, ..., 3, 3) rotations."""
-    flat = r.reshape(r.shape[0], -1, 3, 3)
+    """(E, 3, 3) heading inverse applied to (E, ..., 3, k) matrices (rotations or their columns)."""
+    flat = r.reshape(r.shape[0], -1, 3, r.shape[-1])
     return torch.matmul(h[:, None], flat).reshape(r.shape)
 
 
@@ -156,13 +163,13 @@ def current_features(s: PhysState, cfg: ObservationConfig) -> torch.Tensor:
     parts = [
         root[:, 2:3],
         _rotate(h, s.body_pos[:, 1:] - root[:, None]),
-        matrix_to_6d(_rotate_mat(h, s.body_rot)),
+        _six_d(_rotate_mat(h, s.body_rot[..., :2])),
         _rotate(h, s.body_linvel),
         _rotate(h, s.body_angvel),
         s.hinge_pos,
         s.hinge_vel,
         _rotate(h, s.object_pos - root),
-        matrix_to_6d(_rotate_mat(h, s.object_rot)),
+        _six_d(_rotate_mat(h, s.object_rot[..., :2])),
         _rotate(h, s.object_linvel),
         _rotate(h, s.object_angvel),
         torch.log1p(s.hand_force.clamp_min(0.0) / cfg.contact_force_scale),
@@ -177,10 +184,10 @@ def future_features(s: PhysState, ref: RefFrames) -> torch.Tensor:
     h = heading_matrix_inv(s.body_rot[:, 0])
     parts = [
         _rotate(h, ref.body_pos - s.body_pos),
-        matrix_to_6d(s.body_rot.transpose(-1, -2) @ ref.body_rot),
+        _six_d(s.body_rot.transpose(-1, -2) @ ref.body_rot[..., :2]),
         ref.hinge - s.hinge_pos,
         _rotate(h, ref.object_pos - s.object_pos),
-        matrix_to_6d(s.object_rot.transpose(-1, -2) @ ref.object_rot),
+        _six_d(s.object_rot.transpose(-1, -2) @ ref.object_rot[..., :2]),
         _rotate(h, ref.object_linvel - s.object_linvel),
         ref.distance - s.joint_object_distance,
         ref.contact.to(s.body_pos.dtype),

@@ -130,11 +130,10 @@ def first_failure(
         {"object", "contact", "root_height", "joints"} -> step index or None. The earliest non-None
         value is the failure frame of the rollout (:func:`earliest_failure`).
     """
-    as_t = _as_tensor
-    sj, rj = as_t(sim_joints).double(), as_t(ref_joints).double()
-    so, ro = as_t(sim_object_points).double(), as_t(ref_object_points).double()
-    hc, rc = as_t(hand_contact).bool(), as_t(ref_hand_contact).bool()
-    rh = as_t(root_height).double()
+    sj, rj = _as_tensor(sim_joints).double(), _as_tensor(ref_joints).double()
+    so, ro = _as_tensor(sim_object_points).double(), _as_tensor(ref_object_points).double()
+    hc, rc = _as_tensor(hand_contact).bool(), _as_tensor(ref_hand_contact).bool()
+    rh = _as_tensor(root_height).double()
     counters = torch.zeros((1, 2), dtype=torch.int64)
     lost = torch.zeros(rh.shape[0], dtype=torch.bool)
     for t in range(rh.shape[0]):
