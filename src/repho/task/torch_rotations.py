@@ -20,18 +20,6 @@ def quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
     return torch.stack(rows, dim=-1).reshape(q.shape[:-1] + (3, 3))
 
 
-def matrix_to_6d(r: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) -> (..., 6): the first two columns (Zhou et al. 2019 continuous representation)."""
-    return torch.cat([r[..., :, 0], r[..., :, 1]], dim=-1)
-
-
-def relative_angle(r_a: torch.Tensor, r_b: torch.Tensor) -> torch.Tensor:
-    """(..., 3, 3) x2 -> (...,) geodesic angle in [0, pi] of r_a^T r_b."""
-    trace = (r_a * r_b).sum(dim=(-1, -2))
-    cos = ((trace - 1.0) * 0.5).clamp(-1.0, 1.0)
-    return torch.arccos(cos)
-
-
 def quat_angle(q_a: torch.Tensor, q_b: torch.Tensor) -> torch.Tensor:
     """(..., 4) x2 wxyz -> (...,) geodesic angle in [0, pi] between the two rotations.
 
