@@ -104,3 +104,25 @@ def write_json(path: Path, obj) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(obj))
     return path
+
+
+def write_fake_smplx(path: Path, scale: float = 1.1, seed: int = 0) -> Path:
+    """An SMPL-X-shaped file (55 joints: SMPL-H's 52 plus jaw and eyes at 22-24) whose rest joints
+    are the default skeleton scaled by ``scale``, with a random 45-dim hand PCA basis."""
+    rng = np.random.default_rng(seed)
+    j52 = (rest_joint_positions(DEFAULT_SKELETON_OFFSETS) * scale) @ SMPL_TO_REPHO
+    joints = np.concatenate([j52[:22], j52[15:16] + [[0, 0, 0.05], [0.03, 0.03, 0.08], [-0.03, 0.03, 0.08]], j52[22:]])
+    nv = 55 * 4
+    owner = np.arange(nv) % 55
+    v = joints[owner] + rng.normal(0, 0.001, (nv, 3))
+    for j in range(55):
+        v[owner == j] += joints[j] - v[owner == j].mean(0)
+    reg = np.zeros((55, nv))
+    for j in range(55):
+        reg[j, owner == j] = 1.0 / (owner == j).sum()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, v_template=v, shapedirs=np.zeros((nv, 3, 20)), J_regressor=reg,
+             hands_componentsl=rng.normal(0, 0.1, (45, 45)), hands_meanl=rng.normal(0, 0.1, 45),
+             hands_componentsr=rng.normal(0, 0.1, (45, 45)), hands_meanr=rng.normal(0, 0.1, 45))
+    return path
+

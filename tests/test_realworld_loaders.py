@@ -206,11 +206,11 @@ def test_vistracker_ground_truth_pack_with_axis_angle_objects(root, tmp_path):
 def test_intercap_pca_hands_decoded_with_the_smplx_hand_basis(root, tmp_path):
     from repho.data.body_model import SMPL_TO_REPHO
 
+    from _realworld_fakes import write_fake_smplx
+
     models = write_fake_models(tmp_path / "models")
     rng = np.random.default_rng(5)
-    basis = {k: rng.normal(0, 0.1, (45, 45) if "comp" in k else 45)
-             for k in ("hands_componentsl", "hands_meanl", "hands_componentsr", "hands_meanr")}
-    np.savez(models / "SMPLX_FEMALE.npz", **basis)
+    basis = dict(np.load(write_fake_smplx(models / "SMPLX_FEMALE.npz")))
     poses, betas, trans, rot, otr = _params()
     pca = rng.normal(0, 1, (T, 12))
     frames = [{"global_orient": poses[i, :3], "body_pose": poses[i, 3:66], "left_hand_pose": pca[i],
@@ -225,6 +225,19 @@ def test_intercap_pca_hands_decoded_with_the_smplx_hand_basis(root, tmp_path):
     want = (pca @ basis["hands_componentsl"][:12] + basis["hands_meanl"]).reshape(T, 15, 3) @ SMPL_TO_REPHO.T
     assert np.allclose(decoded.sequence.joint_rot[:, 22:37], want, atol=1e-9)
     assert np.allclose(decoded.sequence.joint_rot[:, 37:52], basis["hands_meanr"].reshape(15, 3) @ SMPL_TO_REPHO.T)
+
+
+def test_intercap_skeleton_from_the_smplx_model(root, tmp_path):
+    from _realworld_fakes import write_fake_smplx
+
+    from repho.data.default_skeleton import DEFAULT_SKELETON_OFFSETS
+
+    models = write_fake_models(tmp_path / "models")
+    write_fake_smplx(models / "SMPLX_FEMALE.npz", scale=1.1)
+    res = write_intercap(tmp_path)
+    loaded = load_sequence(res, options=LoadOptions(body_models=models, object_mesh=root / "objs" / "01.ply"))
+    assert np.allclose(loaded.sequence.skeleton_offsets, 1.1 * DEFAULT_SKELETON_OFFSETS, atol=1e-9)
+    assert any("skeleton from the SMPL-X model" in w for w in loaded.warnings)
 
 
 def test_intercap_repackaged_in_behave_layout(root):

@@ -335,3 +335,25 @@ def smplx_hand_basis(gender: str, folder: Path | None) -> tuple[np.ndarray, np.n
         raise input_error(path, "hands_componentsl", f"shape {out[0].shape}, expected (K, 45)")
     return out
 
+
+SMPLX_TO_SMPLH_JOINTS = tuple(range(22)) + tuple(range(25, 55))
+"""SMPL-X joints kept for SMPL-H's 52 (drops jaw 22, left eye 23, right eye 24)."""
+
+
+def smplx_rest_joints(path: Path, betas: np.ndarray) -> np.ndarray:
+    """(52, 3) SMPL-H-ordered rest joints of an SMPL-X model file for shape ``betas`` (first 10),
+    SMPL canonical frame: J = J_regressor (v_template + shapedirs beta), jaw and eyes dropped."""
+    data = _read_model_dict(path)
+    for k in ("v_template", "shapedirs", "J_regressor"):
+        if k not in data:
+            raise input_error(path, k, "missing from the SMPL-X model file")
+    reg = data["J_regressor"]
+    reg = np.asarray(reg.toarray() if hasattr(reg, "toarray") else reg, dtype=np.float64)
+    v = np.asarray(data["v_template"], dtype=np.float64)
+    sd = np.asarray(data["shapedirs"], dtype=np.float64)
+    if reg.shape != (55, v.shape[0]) or sd.ndim != 3 or sd.shape[:2] != v.shape or sd.shape[2] < NUM_BETAS:
+        raise input_error(path, "J_regressor", f"shapes {reg.shape} / {sd.shape} do not form an SMPL-X model "
+                                               f"(55 joints, {v.shape[0]} vertices)")
+    joints = reg @ (v + np.einsum("vck,k->vc", sd[:, :, :NUM_BETAS], _betas10(betas)))
+    return joints[list(SMPLX_TO_SMPLH_JOINTS)]
+

@@ -13,8 +13,10 @@ SMPL-X -> SMPL-H joint set: joints 0-21 are the same; SMPL-X's jaw and eyes (22-
 expression are dropped; SMPL-X hand joints 25-54 become SMPL-H 22-51 (same finger order). PCA hand
 poses (StackFLOW builds SMPL-X with 12 components) are decoded with the hand basis of
 ``SMPLX_<GENDER>.npz/.pkl`` when it is in the ``--body-models`` folder (``full = pca @ components +
-mean``, smplx's default ``flat_hand_mean=False``), else dropped (flat hands, warned). SMPL-X
+mean``, smplx's default ``flat_hand_mean=False``), else dropped (flat hands, warned). The skeleton
+comes from that SMPL-X model's rest joints (jaw and eyes dropped) when it is there; otherwise SMPL-X
 ``betas`` are applied to the SMPL-H model (a different shape space: bone lengths approximate, warned).
+Hand contact uses the SMPL-H hand vertices (or joints), an approximation for SMPL-X fits.
 The fits are in InterCap's capture frame; camera k0 sees it through
 ``Data/calibration_third/Color.json`` (``R`` rotation vector, ``T``: ``p_cam = R p + T``). When that
 file is found above the input, the ground fit uses that camera's -y as the prior up direction
@@ -145,7 +147,14 @@ def load_intercap(path: Path, options: LoadOptions) -> Loaded:
     up, cal = camera_prior_up(path)
     if cal is not None:
         warnings.append(f"prior up direction from camera k0 ({cal})")
-    human = HumanTrack(poses=poses, betas=betas, trans=trans, gender=gender)
+    rest = None
+    folder = bm.model_folder(options.body_models)
+    smplx_file = None if folder is None else bm.find_smplx_file(gender or "male", folder)
+    if smplx_file is not None:
+        rest = bm.smplx_rest_joints(smplx_file, betas.mean(0))
+        warnings[0] = ("InterCap SMPL-X mapped to SMPL-H: jaw, eye and expression parameters dropped; skeleton "
+                       f"from the SMPL-X model {smplx_file.name}")
+    human = HumanTrack(poses=poses, betas=betas, trans=trans, gender=gender, rest_joints=rest)
     obj = ObjectTrack(name=name, rot=rot, pos=otr, template_path=find_template(name, path))
     return build_loaded(path, "intercap", human, obj, np.ones(t, dtype=bool), FPS, options, warnings, prior_up=up)
 

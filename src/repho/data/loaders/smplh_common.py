@@ -51,6 +51,9 @@ class HumanTrack:
     """(T,) per-frame human scale about the input origin (InterTrack); None = 1."""
     offset: np.ndarray | None = None
     """(T, 3) translation applied after ``scale`` (InterTrack); None = 0."""
+    rest_joints: np.ndarray | None = None
+    """(52, 3) rest joints (SMPL canonical frame) of the body model the input was fitted with when
+    that is not SMPL-H (InterCap's SMPL-X); they then give the skeleton and the pelvis."""
 
 
 @dataclass
@@ -207,7 +210,10 @@ def build_loaded(
         warnings.append(f"the input names no gender; using the {gender} SMPL-H model")
     model = bm.load_body_model(gender, options.body_models)
     root_in, local = bm.smpl_pose_to_repho(fr.poses)
-    if model is not None:  # S.1: the humanoid skeleton is instantiated from the SMPL-H shape beta
+    if human.rest_joints is not None:  # the fitting model's own skeleton (SMPL-X for InterCap)
+        offsets = bm.smpl_offsets_to_repho(human.rest_joints)
+        pelvis = s[:, None] * (human.rest_joints[0] + fr.trans) + c
+    elif model is not None:  # S.1: the humanoid skeleton is instantiated from the SMPL-H shape beta
         offsets = model.skeleton_offsets(beta)
         pelvis = s[:, None] * (model.rest_joints(beta)[0] + fr.trans) + c
     else:
