@@ -82,3 +82,20 @@ def test_invariant_to_yaw_and_horizontal_shift():
     s3, r3 = transform(state, refs, yaw=0.0, shift=[0.0, 0.0, 0.5])
     heights = dict((n, (a, b)) for n, a, b in observation_layout(cfg))["root_height"]
     assert not torch.allclose(observe(s3, r3, cfg)[:, heights[0]:heights[1]], base[:, heights[0]:heights[1]])
+
+
+def test_docs_table_lists_every_feature_with_its_dimension():
+    from pathlib import Path
+
+    from repho.task.observations import CURRENT_FEATURES, FUTURE_FEATURES
+
+    doc = (Path(__file__).resolve().parents[1] / "docs" / "observations.md").read_text()
+    rows = {}
+    for line in doc.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 4 and cells[0] in ("current", "future k"):
+            rows[(cells[0], cells[1])] = int(cells[2].split("=")[-1])
+    for block, features in (("current", CURRENT_FEATURES), ("future k", FUTURE_FEATURES)):
+        for name, dim in features:
+            assert rows[(block, name)] == dim, name
+    assert len(rows) == len(CURRENT_FEATURES) + len(FUTURE_FEATURES)
