@@ -275,7 +275,7 @@ def test_contact_labels_from_hand_vertices(root, tmp_path):
     assert not seq.contact[:, 1].any()
 
 
-@pytest.mark.parametrize("name", ["vistracker", "behave-30fps", "intercap", "intertrack"])
+@pytest.mark.parametrize("name", sorted(WRITERS))
 def test_inspect_and_convert_through_the_cli(inputs, root, name, tmp_path, capsys):
     path = inputs[name]
     assert main(["inspect", str(path), "--body-models", str(root / "models")]) == 0
