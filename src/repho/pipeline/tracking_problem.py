@@ -1,4 +1,4 @@
-"""The real training problem of one input sequence: scene, MuJoCo CPU envs, reference, outputs.
+"""The real training problem of one input sequence: scene, simulator envs (``cfg.sim.backend``), reference, outputs.
 
 ``build_problem(input, fmt, cfg)`` loads the sequence, builds its scene (``cfg.scene``) and its
 :class:`repho.task.reference.Reference` (``cfg.task``) once, and gives :class:`TrainingProblem`
@@ -24,7 +24,7 @@ from repho.presets import RunConfig
 from repho.recovery.result import merge_fallback
 from repho.rl.evaluate import TrackResult
 from repho.rl.protocols import StepOutLike
-from repho.sim.mujoco_cpu import MujocoCPUBackend
+from repho.sim.factory import make_backend
 from repho.sim.state import StateLayout, sequence_from_states
 from repho.task.env import TrackingEnv
 from repho.task.reference import build_reference
@@ -42,10 +42,10 @@ def build_problem(input_path: Path, fmt: str | None, cfg: RunConfig) -> Training
     )
 
     def make_env(num_envs: int) -> TrackingEnv:
-        return TrackingEnv(MujocoCPUBackend(scene, num_envs, cfg.sim), reference, cfg.task)
+        return TrackingEnv(make_backend(scene, num_envs, cfg.sim), reference, cfg.task)
 
     def make_eval_env() -> TrackingEnv:
-        return TrackingEnv(MujocoCPUBackend(scene, 1, cfg.sim), reference, eval_task)
+        return TrackingEnv(make_backend(scene, 1, cfg.sim), reference, eval_task)
 
     return TrainingProblem(
         make_env=make_env,
