@@ -135,3 +135,18 @@ def test_object_on_a_table_does_not_lift_the_ground_above_the_feet():
     box = np.array([[x, y, z] for x in (0, 0.3) for y in (0.2, 0.3) for z in (3.0, 3.3)])  # on a table
     fit = estimate_ground(joints, np.tile(box, (t, 1, 1)), CFG)
     assert np.isclose(fit.height, -1.0, atol=1e-6)
+
+
+def test_lying_person_on_a_mat_keeps_the_floor():
+    """Lying on a yoga mat: feet, pelvis and head all ~0.1 m above the floor; the mat is on it."""
+    rng = np.random.default_rng(6)
+    t = 25
+    joints = np.zeros((t, 52, 3))
+    joints[:, 0] = [0.0, 0.9, 3.0]
+    joints[:, 15] = [0.0, 0.92, 2.3]  # head 8 cm above the floor at y = 1.0
+    for j in (7, 8, 10, 11):
+        joints[:, j] = np.stack([rng.uniform(-0.1, 0.1, t), np.full(t, 0.93), np.full(t, 3.9)], 1)
+    mat = np.array([[x, 1.0, z] for x in (-0.3, 0.3) for z in (2.1, 4.0)] +
+                   [[x, 0.99, z] for x in (-0.3, 0.3) for z in (2.1, 4.0)])
+    fit = estimate_ground(joints, np.tile(mat, (t, 1, 1)), CFG)
+    assert np.isclose(fit.height, -1.0, atol=1e-6) and np.allclose(fit.normal, [0, -1, 0], atol=1e-6)

@@ -21,10 +21,10 @@ class GroundConfig:
     max_tilt_deg: float = 50.0
     """Largest angle between a candidate plane normal and the prior up direction (Kinects in
     BEHAVE / InterCap look down at 10-40 degrees)."""
-    min_head_clearance: float = 0.1
+    min_head_clearance: float = 0.05
     """Metres: a candidate plane must have the head joint, in the median frame, at least this far
-    above it (it rejects e.g. a vertical plane through moving feet; a person lying on a mat still
-    has the head joint ~0.1 m up)."""
+    above it (it rejects e.g. a steep plane through moving feet; a person lying on a mat still has
+    the head joint ~0.09 m, a head radius, up)."""
     iterations: int = 400
     """RANSAC draws of three support points."""
     min_spread: float = 0.5

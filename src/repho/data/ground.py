@@ -104,8 +104,8 @@ def object_support_points(vertices: np.ndarray, up: np.ndarray, band: float) -> 
     """(T, V, 3) -> (K, 3): per frame the extremes of the object's lowest patch.
 
     The patch is the vertices within ``band`` of the frame's lowest one along ``up`` (a box's bottom
-    face, a chair's leg tips); its extremes along two horizontal axes (up to 4 points) let a static
-    object alone fix the ground's tilt.
+    face, a chair's leg tips); its extremes along four horizontal directions (up to 8 points, all
+    corners of a rectangle) let a static object alone fix the ground's tilt.
     """
     e = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
     h1 = e - (e @ up) * up
@@ -115,7 +115,7 @@ def object_support_points(vertices: np.ndarray, up: np.ndarray, band: float) -> 
     for v in vertices:
         h = v @ up
         patch = v[h < h.min() + band]
-        ext = [patch[f(patch @ axis)] for axis in (h1, h2) for f in (np.argmin, np.argmax)]
+        ext = [patch[f(patch @ axis)] for axis in (h1, h2, h1 + h2, h1 - h2) for f in (np.argmin, np.argmax)]
         out.append(np.unique(np.array(ext), axis=0))
     return np.concatenate(out, 0)
 
