@@ -72,9 +72,11 @@ def test_init_starts_from_another_policy(tmp_path):
     train(_problem(), first, cfg)
     cfg0 = resolve("cpu", {**OVERRIDES, "rl.max_epochs": 0, "rl.seed": 9})
     second = run_folder.create(tmp_path / "b", cfg0, tmp_path / "in.npz")
-    train(_problem(), second, cfg0, init=first.last_checkpoint)
+    train(_problem(), second, cfg0, init=first.epoch_checkpoint(2))  # a policy-only snapshot
     for key, value in _actor(first.last_checkpoint).items():
         torch.testing.assert_close(_actor(second.last_checkpoint)[key], value, rtol=0, atol=0)
+    snapshot = load_checkpoint(first.epoch_checkpoint(2), restore_rng=False)
+    assert "actor_opt" not in snapshot["agents"]["policy"] and snapshot["runners"] == {}
 
 
 def test_budget_stops_training_early(tmp_path):

@@ -5,7 +5,7 @@ Layout::
     DIR/config.json        resolved RunConfig (repho.presets.to_json)
     DIR/run.json           git commit, command line, input, start time(s) of the run and its resumes
     DIR/tb/                tensorboard event files
-    DIR/checkpoints/       epoch_NNNNN.pt every rl.checkpoint_every epochs, last.pt (all atomic)
+    DIR/checkpoints/       epoch_NNNNN.pt (policy only) every rl.checkpoint_every epochs, last.pt (full, resumable)
     DIR/result.json        the end-of-training evaluation
 """
 

@@ -1,8 +1,9 @@
 """``repho train``: one PPO policy on one sequence with baseline RSI starts, in a run folder.
 
 The env comes from a :class:`repho.pipeline.problem.TrainingProblem` (the real one is built by
-:func:`repho.pipeline.tracking_problem.build_problem`; tests pass a toy one). Checkpoints every
-``rl.checkpoint_every`` epochs and at the end (atomic), one more on Ctrl-C; ``resume`` continues
+:func:`repho.pipeline.tracking_problem.build_problem`; tests pass a toy one). Every
+``rl.checkpoint_every`` epochs a policy-only snapshot ``epoch_NNNNN.pt`` and the full ``last.pt``
+(optimisers, runner, RNGs) are written (atomic), ``last.pt`` again at the end and on Ctrl-C; ``resume`` continues
 from ``checkpoints/last.pt`` bit-exactly on CPU; ``init`` starts from another run's policy (pi_pre).
 At the end the policy is rolled out deterministically from frame 0 and the fraction of frames
 tracked before an S.6 failure goes to ``result.json``.
@@ -66,15 +67,16 @@ def train(
 
     writer = SummaryWriter(str(folder.tensorboard_dir), purge_step=runner.epoch if resume else None)
 
-    def save(path: Path) -> None:
-        save_checkpoint(path, {POLICY: agent.state_dict()}, {POLICY: runner.state_dict()},
-                        {"epoch": runner.epoch, "config": to_json(cfg)})
+    def save(path: Path, policy_only: bool = False) -> None:
+        agents = {POLICY: agent.policy_state_dict() if policy_only else agent.state_dict()}
+        runners = {} if policy_only else {POLICY: runner.state_dict()}
+        save_checkpoint(path, agents, runners, {"epoch": runner.epoch, "config": to_json(cfg)})
 
     def on_epoch(stats: EpochStats, progress: Progress) -> None:
         for key, value in stats.scalars.items():
             writer.add_scalar(key, value, stats.epoch)
         if stats.epoch % rl.checkpoint_every == 0:
-            save(folder.epoch_checkpoint(stats.epoch))
+            save(folder.epoch_checkpoint(stats.epoch), policy_only=True)
             save(folder.last_checkpoint)
         if on_progress is not None:
             on_progress(progress)

@@ -106,8 +106,16 @@ class PPOAgent:
             "obs_dim": self.obs_dim, "action_dim": self.action_dim,
         }
 
+    def policy_state_dict(self) -> dict[str, Any]:
+        """Networks and normaliser only (~1/3 of :meth:`state_dict`): enough to act or to ``--init``."""
+        state = self.state_dict()
+        del state["actor_opt"], state["critic_opt"]
+        return state
+
     def load_state_dict(self, state: dict[str, Any], policy_only: bool = False) -> None:
         """Restore :meth:`state_dict`; ``policy_only`` keeps fresh optimisers (starting from pi_pre)."""
+        if not policy_only and "actor_opt" not in state:
+            raise RephoError("agent: actor_opt: this checkpoint holds only a policy; resume from last.pt")
         if (state["obs_dim"], state["action_dim"]) != (self.obs_dim, self.action_dim):
             raise RephoError(
                 f"agent: dims: checkpoint dims (obs {state['obs_dim']}, action {state['action_dim']}) differ from "
