@@ -88,6 +88,7 @@ def test_matches_plain_mj_step_and_frame_is_not_lagged():
     targets = _targets(ref, frames, 2)
     backend.step(targets)
     f = backend.frame()
+    assert float(f.max_contact_force.min()) > 0  # standing: the feet press on the ground
     model = backend.model
     for e in range(2):
         data = mujoco.MjData(model)
@@ -98,6 +99,11 @@ def test_matches_plain_mj_step_and_frame_is_not_lagged():
         state = np.empty(backend.state_dim)
         mujoco.mj_getState(model, data, state, STATE_SPEC)
         np.testing.assert_array_equal(backend.get_state([e])[0], state)
+        # contact forces: those of the last substep (its mj_forward), as the backend reports them
+        s = backend.sensors
+        np.testing.assert_allclose(f.max_contact_force[e].item(), np.linalg.norm(data.sensordata[s.max_contact]), rtol=1e-6)
+        np.testing.assert_allclose(f.hand_force[e].numpy(), np.linalg.norm(data.sensordata[s.hand_force], axis=-1),
+                                   rtol=1e-6, atol=1e-6)
         mujoco.mj_kinematics(model, data)  # kinematics of the state after the step
         np.testing.assert_allclose(f.body_pos[e].numpy(), data.xpos[backend.scene.joint_body], atol=1e-6)
 

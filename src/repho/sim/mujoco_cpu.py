@@ -1,15 +1,16 @@
 """The CPU backend: native MuJoCo, E envs stepped on a persistent thread pool (``mujoco.batch``).
 
-``mujoco.batch.Batch`` (MuJoCo >= 4) keeps one ``MjData`` per env and steps the envs on
-``num_threads`` C threads; it is the batched counterpart of ``mujoco.rollout`` with two things
-rollout lacks and this backend needs (measured, see ``repho bench``):
+``mujoco.batch.Batch`` (MuJoCo >= 4) keeps each env's state in a row (``mjSTATE_INTEGRATION``)
+and steps the envs on ``num_threads`` C threads, one shared ``MjData`` per thread (a persistent
+batch, one ``MjData`` per env, gave bit-identical states but 2-10 % fewer steps per CPU-second,
+measured with 64 and 256 envs: cache misses). It is the batched counterpart of
+``mujoco.rollout`` with two things rollout lacks and this backend needs (``bench/sim_engines.py``):
 
 - its state rows include the solver warmstart, so ``set_state(get_state())`` followed by steps
   reproduces an uninterrupted run bit-exactly (``mujoco.rollout`` restarts each call from a cold
   warmstart: ~1e-6 drift per restart);
 - ``step(stage=mjSTAGE_VEL)`` recomputes positions, velocities and their sensors at the new state
-  at no extra cost (the next step reuses them), while rollout's sensordata lags one substep behind
-  its returned state.
+  (a few % of a step), while rollout's sensordata lags one substep behind its returned state.
 
 Contact sensors (hand forces, max contact force) are acceleration-stage quantities: they are the
 forces of the last physics substep, i.e. the forces that produced the new state.
@@ -94,7 +95,7 @@ class MujocoCPUBackend:
         self.sensors = SensorLayout.from_model(self.model)
         self.device = torch.device("cpu")
         threads = cfg.num_threads if cfg.num_threads > 0 else (os.cpu_count() or 1)
-        self._batch = mj_batch.Batch(self.model, self.num_envs, nthread=threads, persistent=True)
+        self._batch = mj_batch.Batch(self.model, self.num_envs, nthread=threads, persistent=False)
         if self._batch.nstate != mujoco.mj_stateSize(self.model, ROW_SPEC):
             raise RuntimeError("mujoco.batch state rows are not mjSTATE_INTEGRATION rows")
         self._row_idx = state_row_index(self.model)
