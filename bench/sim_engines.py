@@ -8,9 +8,11 @@ held PD targets, ``--steps`` control steps of 2 physics steps:
 - ``rollout, one call``: ``mujoco.rollout`` for all 2 x steps physics steps at once (the raw limit);
 - ``rollout, one call per control step``: what an env loop on ``mujoco.rollout`` does (cold solver
   warmstart at every call; sensordata one substep behind the returned state);
-- ``batch persistent, stage VEL``: the backend's engine (kinematics current after each step);
-- ``batch shared, no stage``: ``mujoco.batch`` with one MjData per thread and derived fields one
-  substep behind the state (not usable as is, shown for the cost of the VEL stage).
+- ``batch shared, stage VEL``: the backend's engine (one MjData per thread; kinematics current
+  after each step);
+- ``batch persistent, stage VEL``: the same with one MjData per env;
+- ``batch shared, no stage``: derived fields one substep behind the state (not usable as is,
+  shown for the cost of the VEL stage).
 
 Wall-clock and process CPU time are both reported (best of ``--repeats``, interleaved): on a shared
 machine the CPU-time rate is the steadier measure of each engine's own cost.
@@ -72,6 +74,7 @@ def engines(model: mujoco.MjModel, rows: np.ndarray, full: np.ndarray, ctrl: np.
     return {
         "rollout, one call": rollout_once,
         "rollout, one call per control step": rollout_per_step,
+        "batch shared, stage VEL": batch_run(shared, VEL),
         "batch persistent, stage VEL": batch_run(persistent, VEL),
         "batch shared, no stage": batch_run(shared, 0),
     }
