@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
-from scipy.spatial.transform import Rotation
+from scipy.spatial.transform import Rotation, Slerp
 
 from repho.data.default_skeleton import DEFAULT_PELVIS_HEIGHT, DEFAULT_SKELETON_OFFSETS
 from repho.data.kinematics import forward_kinematics
@@ -59,7 +59,7 @@ class ExampleConfig:
     """Steps taken while carrying."""
     step_time: float = 0.45
     """Seconds per step."""
-    squat_time: float = 0.8
+    squat_time: float = 0.7
     """Seconds to squat down (and to rise again)."""
     reach_time: float = 0.35
     """Seconds for the hands to move from hanging to the box faces (and back at release)."""
@@ -73,8 +73,11 @@ class ExampleConfig:
     """How far the pelvis moves back over the feet in the squat (keeps the knees off the box), metres."""
     squat_lean: float = 1.25
     """Forward lean of the torso at the bottom of the squat, radians (spread over the spine)."""
-    walk_pelvis_drop: float = 0.05
+    walk_pelvis_drop: float = 0.08
     """Pelvis lowering while walking so the stance leg can reach the ground."""
+    stand_pelvis_drop: float = 0.02
+    """Pelvis lowering while standing: knees stay slightly bent, away from the IK's straight-leg
+    singularity (where the knee would snap)."""
     step_height: float = 0.07
     """Apex of the swing foot above its planted height, metres."""
     palm_clearance: float = 0.01
@@ -104,6 +107,7 @@ class ExampleConfig:
             squat_pelvis_back=self.squat_pelvis_back,
             squat_lean=self.squat_lean,
             walk_pelvis_drop=self.walk_pelvis_drop,
+            stand_pelvis_drop=self.stand_pelvis_drop,
             step_height=self.step_height,
             palm_clearance=self.palm_clearance,
         )
@@ -171,7 +175,7 @@ def _phases(cfg: ExampleConfig) -> _Phases:
     carry_end = lift_end + cfg.carry_steps * cfg.step_time
     lower_end = carry_end + cfg.squat_time
     release = lower_end
-    end = release + cfg.reach_time + 0.5 * cfg.squat_time
+    end = release + cfg.reach_time + cfg.squat_time
     return _Phases(walk_end, squat_end, grasp, lift_end, carry_end, lower_end, release, end)
 
 
@@ -237,7 +241,7 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
         _ramp(t, ph.carry_end, ph.lower_end) - _ramp(t, ph.release + cfg.reach_time, ph.end)
     )
     pelvis_x = pelvis_x - cfg.squat_pelvis_back * squat
-    pelvis_z = DEFAULT_PELVIS_HEIGHT - cfg.walk_pelvis_drop * np.clip(walking, 0, 1) - cfg.squat_pelvis_drop * squat
+    pelvis_z = DEFAULT_PELVIS_HEIGHT - cfg.stand_pelvis_drop - cfg.walk_pelvis_drop * np.clip(walking, 0, 1) - cfg.squat_pelvis_drop * squat
     root_pos = np.stack([pelvis_x, np.zeros(n), pelvis_z], axis=1)
 
     # Box: on the ground, lifted with the pelvis rise, carried, lowered back to the ground.
@@ -328,19 +332,23 @@ def generate_example(cfg: ExampleConfig | None = None) -> HOISequence:
             # Palm on the box face: hand points forward (+x), palm normal towards the box centre.
             wrist_off, r_hand_box = _wrist_on_face(side, cfg)
             box_target = object_pos[k] + wrist_off
-            approach = box_target + np.array([0.0, sign * 0.10, 0.05])
+            bulge = np.array([0.0, sign * 0.10, 0.05])  # hands come from outside and above the faces
             w = on_box[k]
             if hold[k]:
                 target = box_target
             else:
-                target = (1 - w) * hang_target + w * approach if w < 1 else box_target
+                target = (1 - w) * hang_target + w * box_target + np.sin(np.pi * w) * bulge
             el_p = _two_bone_middle(sh_p, target, l1, l2, pole=np.array([-0.6, sign * 0.6, -1.0]))
             r_sh = _rot_between(r_parent @ offsets[el], el_p - sh_p) @ r_parent
             local[k, sh] = r_parent.T @ r_sh
             r_el = _rot_between(r_sh @ offsets[wr], target - el_p) @ r_sh
             local[k, el] = r_sh.T @ r_el
             r_hang_hand = _rot_between(hand_along[side], target - el_p)
-            r_hand = r_hand_box if hold[k] else (r_hand_box if w > 0.5 else r_hang_hand)
+            if hold[k]:
+                r_hand = r_hand_box
+            else:  # turn the hand from hanging to box-facing while it approaches
+                pair = Rotation.from_matrix(np.stack([r_hang_hand, r_hand_box]))
+                r_hand = Slerp([0.0, 1.0], pair)([w])[0].as_matrix()
             local[k, wr] = r_el.T @ r_hand
             wrist_targets[k, side] = box_target
 
