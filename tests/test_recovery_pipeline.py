@@ -93,3 +93,27 @@ def test_init_policy_from_train_or_recover_checkpoints(tmp_path):
     assert initial_policy(tmp_path / "recover.pt") == {"w": 2}
     with pytest.raises(RephoError, match="agents"):
         initial_policy(tmp_path / "other.pt")
+
+
+def test_mujoco_adapter_targets_and_time_reversal(run):
+    import torch
+
+    folder, cfg, problem, summary = run
+    env = problem.open_envs()(1, 1, cfg.task)  # a fresh reference: the run above rewrote its own
+    ref = env.env.reference
+    k = problem.kinematic_states(1)
+    np.testing.assert_allclose(ref.body_pos[0].numpy(), problem.kinematic_check.joints, atol=1e-6)
+    state = k[3:4].copy()
+    layout = env.env.backend.layout
+    state[0, layout.qpos.start + layout.root_qpos + 2] += 0.1  # lift the pelvis 10 cm
+    before_b = ref.body_pos[1, 3].clone()
+    before_f = ref.body_pos[0, 3].clone()
+    env.set_tracking_target(np.array([3]), state, 1)
+    assert torch.allclose(ref.body_pos[0, 3, :, 2], before_f[:, 2] + 0.1, atol=1e-5)
+    assert torch.equal(ref.body_pos[1, 3], before_b)  # the backward targets are untouched
+    rev = env.time_reversed(k[:2])
+    v = env.velocity_columns
+    np.testing.assert_array_equal(rev[:, v], -k[:2, v])
+    np.testing.assert_array_equal(np.delete(rev, np.arange(k.shape[1])[v], axis=1),
+                                  np.delete(k[:2], np.arange(k.shape[1])[v], axis=1))
+    assert np.array_equal(problem.kinematic_states(-1)[:, v], -k[:, v])

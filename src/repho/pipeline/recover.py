@@ -36,7 +36,7 @@ import torch
 
 from repho.data.sequence import HOISequence, save
 from repho.errors import RephoError, input_error
-from repho.pipeline.recovery_problem import RecoveryProblem, result_task_config
+from repho.pipeline.recovery_problem import EnvFactory, RecoveryProblem, result_task_config
 from repho.pipeline.run_folder import RunFolder, write_result
 from repho.pipeline.run_result import write_run_result
 from repho.presets import RunConfig, to_json
@@ -81,9 +81,9 @@ def recover(
     t_start = time.monotonic()
     rl = cfg.rl
     _seed(rl.seed)
-    trainer = build_trainer(problem, cfg, init)
-    t = problem.num_frames
-    result_env = problem.make_env(FORWARD, 1, result_task_config(cfg.task, t))
+    make_env = problem.open_envs()
+    trainer = build_trainer(make_env, problem, cfg, init)
+    result_env = make_env(FORWARD, 1, result_task_config(cfg.task, problem.num_frames))
     if resume:
         payload = load_checkpoint(folder.last_checkpoint, restore_rng=False)
         trainer.load_state_dict(trainer_state(payload))
@@ -139,12 +139,12 @@ def recover(
     return summary
 
 
-def build_trainer(problem: RecoveryProblem, cfg: RunConfig, init: Path | None) -> RecoveryTrainer:
+def build_trainer(make_env: EnvFactory, problem: RecoveryProblem, cfg: RunConfig, init: Path | None) -> RecoveryTrainer:
     """Envs, agents (both directions from the same initial policy) and the trainer."""
     rl, rec = cfg.rl, cfg.recovery
     directions = (1,) if rec.forward_only else (1, -1)
-    envs = {d: problem.make_env(d, rl.num_envs, cfg.task) for d in directions}
-    infer_envs = {d: problem.make_env(d, 1, cfg.task) for d in directions}
+    envs = {d: make_env(d, rl.num_envs, cfg.task) for d in directions}
+    infer_envs = {d: make_env(d, 1, cfg.task) for d in directions}
     first = envs[1]
     agents = {1: PPOAgent(first.obs_dim, first.action_dim, rl)}
     if init is not None:

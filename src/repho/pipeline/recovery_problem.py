@@ -1,8 +1,7 @@
 """What ``repho recover`` needs from one input sequence: envs of both directions sharing one
 reference, K as simulator states, the S.6 check against the input, and states -> sequence.
 
-:func:`build_recovery_problem` builds it on MuJoCo (scene, ``MujocoCPUBackend``, ``TrackingEnv``);
-tests can build a :class:`RecoveryProblem` on any env with the recovery's env members.
+:func:`build_recovery_problem` builds it on MuJoCo (scene, ``MujocoCPUBackend``, ``TrackingEnv``).
 """
 
 from __future__ import annotations
@@ -30,14 +29,19 @@ from repho.task.env import TrackingEnv
 from repho.task.reference import StateTargets, build_reference
 
 
+EnvFactory = Callable[[int, int, TaskConfig], RecoveryEnv]
+"""``(direction, num_envs, task config) -> env``."""
+
+
 @dataclass(frozen=True, eq=False)
 class RecoveryProblem:
     """One sequence prepared for the recovery."""
 
     sequence: HOISequence
     """The kinematic input K (the S.6 reference of the final evaluation)."""
-    make_env: Callable[[int, int, TaskConfig], RecoveryEnv]
-    """``(direction, num_envs, task config) -> env``; every env shares one tracking reference."""
+    open_envs: Callable[[], EnvFactory]
+    """A fresh tracking reference (targets = the input) and the factory of envs that share it;
+    one per run, since the recovery's tracking-target updates rewrite that reference."""
     kinematic_states: Callable[[int], np.ndarray]
     """``direction -> (T, D)`` K[t] as simulator states in that direction's time."""
     kinematic_check: KinematicCheck
@@ -61,12 +65,13 @@ def result_task_config(task: TaskConfig, num_frames: int) -> TaskConfig:
 
 
 def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
-    """Scene, state layout and one shared :class:`repho.task.reference.Reference` for ``seq``."""
+    """Scene and state layout of ``seq``; each :attr:`RecoveryProblem.open_envs` call builds a
+    fresh :class:`repho.task.reference.Reference` shared by the envs of one run."""
     scene = build_scene(seq, cfg.scene)
     layout = StateLayout.from_scene(scene)
     reference = build_reference(seq, scene, cfg.task)
     frames = np.arange(seq.num_frames)
-    # the input as the S.6 rules see it, taken before any tracking-target update replaces targets
+    # this reference is never given to an env, so it keeps the input's targets
     fwd = torch.ones(seq.num_frames, dtype=torch.long)
     check = KinematicCheck(
         joints=reference.frames(torch.as_tensor(frames), fwd).body_pos.cpu().numpy().astype(np.float64),
@@ -75,9 +80,14 @@ def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
     )
     targets_from_states = StateTargets(scene)
 
-    def make_env(direction: int, num_envs: int, task: TaskConfig) -> RecoveryEnv:
-        env = TrackingEnv(MujocoCPUBackend(scene, num_envs, cfg.sim), reference, task)
-        return RecoveryTrackingEnv(env, direction, targets_from_states, layout.qvel)
+    def open_envs() -> EnvFactory:
+        shared = build_reference(seq, scene, cfg.task)
+
+        def make_env(direction: int, num_envs: int, task: TaskConfig) -> RecoveryEnv:
+            env = TrackingEnv(MujocoCPUBackend(scene, num_envs, cfg.sim), shared, task)
+            return RecoveryTrackingEnv(env, direction, targets_from_states, layout.qvel)
+
+        return make_env
 
     kin_qpos = reference.kinematic_states(frames, 1)[:, layout.qpos]
 
@@ -88,7 +98,7 @@ def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
 
     return RecoveryProblem(
         sequence=seq,
-        make_env=make_env,
+        open_envs=open_envs,
         kinematic_states=lambda d: reference.kinematic_states(frames, d),
         kinematic_check=check,
         sequence_from_states=lambda states: sequence_from_states(layout, states, seq),
