@@ -8,7 +8,9 @@ is full physics steps/s over raw physics steps/s (target >= 0.8). It also report
 wall time spent in the PPO update for a full epoch of the ``cpu`` preset.
 
 Usage: ``PYTHONPATH=src python bench/bench_rl_env_step.py [--envs 256] [--steps 8] [--repeats 2]``.
-Timings keep each kind's best repeat (the machine may be shared). Prints one JSON object.
+Timings keep each kind's best repeat (the machine may be shared); the ratio is also given in
+process CPU time (all threads), which other processes on a loaded machine disturb less. Prints one
+JSON object.
 """
 
 from __future__ import annotations
@@ -57,13 +59,16 @@ def main() -> None:
     runner.start()
     runner.collect()  # warm-up
 
-    best_full = best_raw = float("inf")
+    physics_steps = e * args.steps * base.sim.substeps
+    best_full = best_raw = best_full_cpu = best_raw_cpu = float("inf")
     for _ in range(args.repeats):
         raw = raw_benchmark(scene, states, targets, env_counts=(e,), control_steps=args.steps, repeats=1, cfg=base.sim)[0]
         best_raw = min(best_raw, 1.0 / raw.raw_physics_steps_per_s)
-        t0 = time.perf_counter()
+        best_raw_cpu = min(best_raw_cpu, 1.0 / raw.raw_physics_steps_per_cpu_s)
+        t0, c0 = time.perf_counter(), time.process_time()
         runner.collect()
-        best_full = min(best_full, (time.perf_counter() - t0) / (e * args.steps * base.sim.substeps))
+        best_full = min(best_full, (time.perf_counter() - t0) / physics_steps)
+        best_full_cpu = min(best_full_cpu, (time.process_time() - c0) / physics_steps)
     full_physics = 1.0 / best_full
     raw_physics = 1.0 / best_raw
     breakdown = _breakdown(runner, env)
@@ -82,6 +87,7 @@ def main() -> None:
         "full_control_steps_per_s": full_physics / base.sim.substeps,
         "full_physics_steps_per_s": full_physics,
         "ratio_full_over_raw": full_physics / raw_physics,
+        "ratio_full_over_raw_cpu_time": best_raw_cpu / best_full_cpu,
         "collect_breakdown_share": breakdown,
         "cpu_preset_epoch": {"num_envs": cpu.num_envs, "horizon": cpu.horizon, "seconds": stats.seconds,
                              "steps_per_s": stats.steps_per_s, "update_share": stats.update_share},
