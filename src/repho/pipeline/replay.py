@@ -26,9 +26,10 @@ from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.data.sequence import HOISequence
+from repho.sim.backend import SimBackend
 from repho.sim.config import RenderConfig, SimConfig
-from repho.sim.mujoco_cpu import MujocoCPUBackend
-from repho.sim.render import render_side_by_side, write_png, write_video
+from repho.sim.factory import make_backend
+from repho.sim.render import check_rendering, render_side_by_side, write_png, write_video
 from repho.sim.state import StateLayout, reference_states
 from repho.task.config import TaskConfig
 from repho.task.reference import reference_contact, sample_object_points
@@ -70,7 +71,7 @@ class Rollout:
     """(T,) bool simulator health."""
 
 
-def pd_replay(seq: HOISequence, backend: MujocoCPUBackend, layout: StateLayout) -> tuple[Rollout, np.ndarray]:
+def pd_replay(seq: HOISequence, backend: SimBackend, layout: StateLayout) -> tuple[Rollout, np.ndarray]:
     """Run the reference's hinge angles as PD targets in env 0. Returns the rollout and (T, nq) reference qpos."""
     ref = reference_states(seq, layout)
     t_count = seq.num_frames
@@ -85,7 +86,7 @@ def pd_replay(seq: HOISequence, backend: MujocoCPUBackend, layout: StateLayout) 
         if t > 0:
             backend.step(ref.hinges[t].reshape(1, -1))
         f = backend.frame()
-        qpos[t] = backend.get_state([0])[0, layout.qpos]
+        qpos[t] = backend.get_state(np.array([0]))[0, layout.qpos]
         joints[t] = f.body_pos[0].numpy()
         obj_pos[t] = f.object_pos[0].numpy()
         obj_quat[t] = f.object_quat[0].numpy()
@@ -125,8 +126,10 @@ def replay(
     loaded = load_sequence(input_path, fmt, options or LoadOptions())
     seq = loaded.sequence
     scene = build_scene(seq, cfg.scene)
+    if cfg.video:
+        check_rendering(scene.model, cfg.render)
     layout = StateLayout.from_scene(scene)
-    backend = MujocoCPUBackend(scene, 1, cfg.sim)
+    backend = make_backend(scene, 1, cfg.sim)
     try:
         rollout, ref_qpos = pd_replay(seq, backend, layout)
     finally:

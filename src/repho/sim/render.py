@@ -77,6 +77,12 @@ class PanelRenderer:
         self._renderer.close()
 
 
+def check_rendering(model: mujoco.MjModel, cfg: RenderConfig) -> None:
+    """Raise :class:`RephoError` now (with :data:`GL_HINT`) if ``model`` cannot be rendered here,
+    so a command fails before its long work rather than after it."""
+    PanelRenderer(model, cfg).close()
+
+
 def label_image(image: np.ndarray, text: str) -> np.ndarray:
     """A copy of ``image`` (H, W, 3) uint8 with ``text`` in white on a dark box, top left."""
     from PIL import Image, ImageDraw
