@@ -8,6 +8,7 @@ with the changes a 2-core machine needs (each with its reason in the classmethod
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -119,8 +120,10 @@ class ActionConfig:
     mode: ActionMode = "absolute"
     """``absolute``: target = scale * a (InterMimic: the action is the PD target itself);
     ``relative``: target = reference hinge angles of the next frame + scale * a (a residual)."""
-    scale: float = 1.0
-    """Radians per unit action."""
+    scale: float = math.pi
+    """Radians per unit action. Default pi: InterMimic maps the action range [-1, 1] onto the joint
+    range (PD offset + scale from the limits), which is +-180 deg for the body hinges, so the PPO
+    bounds loss (|mean| <= 1.1) still lets a squat's knee reach ~2 rad."""
     clip: float = 5.0
     """Actions are clipped to [-clip, clip] before scaling (the PPO bounds loss keeps them inside)."""
 
