@@ -55,7 +55,8 @@ def test_gains_ranges_armature():
         assert m.actuator_gainprm[a, 0] == kp and m.actuator_biasprm[a, 1] == -kp and m.actuator_biasprm[a, 2] == -kv
     assert joint_group(JOINT_NAMES.index("L_Knee")) == "legs" and joint_group(30) == "fingers"
     hip, finger = m.joint("L_Hip_x").id, m.joint("L_Index1_x").id
-    assert m.jnt_range[hip, 1] == pytest.approx(math.pi) and m.jnt_range[finger, 1] == pytest.approx(math.pi / 2)
+    assert m.jnt_range[hip, 1] == pytest.approx(math.radians(cfg.body_range_deg)) and m.jnt_range[finger, 1] == pytest.approx(math.pi / 2)
+    assert m.jnt_range[hip, 1] > 2 * math.pi  # continuous hinge angles can leave +-pi (config docstring)
     assert np.allclose(m.actuator_ctrlrange[m.actuator("L_Index1_x").id], [-math.pi / 2, math.pi / 2])
     assert np.all(m.dof_armature[6:] == cfg.armature)
 

@@ -140,9 +140,13 @@ class SceneConfig:
     armature: float = 0.02
     """Rotor inertia added to every hinge, kg m^2 (the source humanoids' value); it keeps the
     light finger joints stable."""
-    body_range_deg: float = 180.0
-    """Hinge limit of body joints, +-degrees (the source humanoids use +-180 = practically free:
-    the tracked reference decides the pose, not the model). Also the actuators' ctrlrange."""
+    body_range_deg: float = 720.0
+    """Hinge limit of body joints, +-degrees; also the actuators' ctrlrange. The source humanoids use
+    +-180 (practically free: the tracked reference decides the pose, not the model), but the hinge
+    angles that follow a motion continuously through the intrinsic-XYZ singularity leave +-pi: on
+    7 of the 48 shared InterAct clips wrists and elbows reach up to 6.73 rad
+    (OMOMO_retarget/sub2_woodchair_002), and wrapping them would make a PD target jump by 2 pi.
+    +-720 keeps the joints free without clipping those targets."""
     finger_range_deg: float = 90.0
     """Hinge limit of finger joints, +-degrees: wide enough for every finger pose in the data
     (the source humanoid's tighter, hand-specific limits would clip references)."""
