@@ -1,7 +1,7 @@
 """What ``repho recover`` needs from one input sequence: envs of both directions sharing one
 reference, K as simulator states, the S.6 check against the input, and states -> sequence.
 
-:func:`build_recovery_problem` builds it on MuJoCo (scene, ``MujocoCPUBackend``, ``TrackingEnv``).
+:func:`build_recovery_problem` builds it on MuJoCo (scene, the backend of ``cfg.sim``, ``TrackingEnv``).
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ import torch
 
 from repho.assets.scene import build_scene
 from repho.data.sequence import HOISequence
+from repho.pipeline.inputs import for_simulation
 from repho.presets import RunConfig
 from repho.recovery.protocols import RecoveryEnv
 from repho.recovery.result import KinematicCheck
 from repho.recovery.tracking_env import RecoveryTrackingEnv
 from repho.sim.config import RenderConfig
-from repho.sim.mujoco_cpu import MujocoCPUBackend
+from repho.sim.factory import make_backend
 from repho.sim.render import render_side_by_side, write_video
 from repho.sim.state import StateLayout, sequence_from_states
 from repho.task.config import TaskConfig
@@ -66,7 +67,9 @@ def result_task_config(task: TaskConfig, num_frames: int) -> TaskConfig:
 
 def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
     """Scene and state layout of ``seq``; each :attr:`RecoveryProblem.open_envs` call builds a
-    fresh :class:`repho.task.reference.Reference` shared by the envs of one run."""
+    fresh :class:`repho.task.reference.Reference` shared by the envs of one run. ``seq`` is first
+    brought to the control rate (:func:`repho.pipeline.inputs.for_simulation`)."""
+    seq, _ = for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps)
     scene = build_scene(seq, cfg.scene)
     layout = StateLayout.from_scene(scene)
     reference = build_reference(seq, scene, cfg.task)
@@ -84,7 +87,7 @@ def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
         shared = build_reference(seq, scene, cfg.task)
 
         def make_env(direction: int, num_envs: int, task: TaskConfig) -> RecoveryEnv:
-            env = TrackingEnv(MujocoCPUBackend(scene, num_envs, cfg.sim), shared, task)
+            env = TrackingEnv(make_backend(scene, num_envs, cfg.sim), shared, task)
             return RecoveryTrackingEnv(env, direction, targets_from_states, layout.qvel)
 
         return make_env

@@ -25,6 +25,7 @@ import numpy as np
 from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
 from repho.data.loaders.registry import LoadOptions, load_sequence
+from repho.pipeline.inputs import for_simulation
 from repho.data.sequence import HOISequence
 from repho.sim.backend import SimBackend
 from repho.sim.config import RenderConfig, SimConfig
@@ -124,7 +125,7 @@ def replay(
     cfg = cfg or ReplayConfig()
     started = time.perf_counter()
     loaded = load_sequence(input_path, fmt, options or LoadOptions())
-    seq = loaded.sequence
+    seq, resampled = for_simulation(loaded.sequence, cfg.scene.timestep, cfg.sim.substeps)
     scene = build_scene(seq, cfg.scene)
     if cfg.video:
         check_rendering(scene.model, cfg.render)
@@ -135,13 +136,7 @@ def replay(
     finally:
         backend.close()
     first, notes = failure_frames(seq, rollout, cfg.task)
-    warnings = list(loaded.warnings) + notes
-    control_dt = cfg.sim.substeps * float(scene.model.opt.timestep)
-    if abs(control_dt * seq.fps - 1.0) > 1e-6:
-        warnings.append(
-            f"the sequence has {seq.fps:g} fps but a control step lasts {control_dt:.6g} s: "
-            "the replay plays one reference frame per control step"
-        )
+    warnings = list(loaded.warnings) + resampled + notes
     fired = [v for v in first.values() if v is not None]
     nonfinite = np.flatnonzero(~rollout.finite)
     report = {

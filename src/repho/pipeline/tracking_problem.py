@@ -18,6 +18,7 @@ import torch
 from repho.assets.scene import Scene, build_scene
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.data.sequence import HOISequence
+from repho.pipeline.inputs import for_simulation
 from repho.pipeline.run_result import write_run_result
 from repho.pipeline.problem import TrainingProblem
 from repho.presets import RunConfig
@@ -32,7 +33,7 @@ from repho.task.reference import build_reference
 
 def build_problem(input_path: Path, fmt: str | None, cfg: RunConfig) -> TrainingProblem:
     """Load ``input_path`` and build everything the training of one policy needs."""
-    seq = load_sequence(Path(input_path), fmt, LoadOptions()).sequence
+    seq, _ = for_simulation(load_sequence(Path(input_path), fmt, LoadOptions()).sequence, cfg.scene.timestep, cfg.sim.substeps)
     scene = build_scene(seq, cfg.scene)
     reference = build_reference(seq, scene, cfg.task, cfg.rl.device)
     num_frames = reference.num_frames
