@@ -7,6 +7,7 @@ exit status 2; Ctrl-C exits with 130. Each ``commands_*`` module exposes ``regis
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 import typer
@@ -39,8 +40,21 @@ def build_app() -> typer.Typer:
     return app
 
 
+RUNTIME_ENV_DEFAULTS = {
+    # Headless rendering (replay/recover videos): MuJoCo reads this when it is first imported.
+    # EGL works on a GPU and through Mesa on CPU machines; set MUJOCO_GL=osmesa to use OSMesa.
+    "MUJOCO_GL": "egl",
+    # PyTorch's OpenMP threads otherwise spin after each policy forward pass and steal the cores
+    # the MuJoCo workers need (measured in the env-step benchmark).
+    "OMP_WAIT_POLICY": "PASSIVE",
+}
+"""Environment defaults the CLI sets before it imports MuJoCo or PyTorch (a user's value wins)."""
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
+    for key, value in RUNTIME_ENV_DEFAULTS.items():
+        os.environ.setdefault(key, value)
     app = build_app()
     try:
         app(args=argv, standalone_mode=False)
