@@ -30,7 +30,7 @@ class GroundConfig:
     min_spread: float = 0.5
     """Metres: if the inlier support points span less than this (4 standard deviations) in their
     second principal direction, the plane tilt is unobservable and the body's own up direction
-    (mean pelvis-to-head) is used instead."""
+    (mean feet-to-body-centre, :func:`repho.data.ground.body_up`) is used instead."""
     seed: int = 0
     """Random seed of the RANSAC draws (the fit is deterministic)."""
 

@@ -2,16 +2,19 @@
 
 Camera-frame inputs (VisTracker, BEHAVE, InterCap, InterTrack; OpenCV axes x right, y down, z
 forward) have no ground. The ground is fitted as a robust plane through *support points*: per frame
-the lowest foot joint (ankle or toe) of each foot, plus per frame the extremes of the object's lowest
-patch of vertices (the supporting plane of a chair, stool or mat the person sits or lies on; lifted
-objects are outliers).
+the lowest foot joint (ankle or toe) of each foot, plus per frame the extremes of the object's
+resting face (the convex-hull facet facing down: the supporting plane of a chair, stool or mat the
+person sits or lies on; lifted objects are outliers).
 repho's humanoid puts each sole at its toe-joint height (``repho.data.default_skeleton``), so a plane
 through the lowest foot joints is where the simulated feet stand.
 
 Fit: RANSAC over triples of support points, normals within ``max_tilt_deg`` of the prior up
 direction (camera -y), score = inliers - ``below_penalty`` x points clearly below the plane, then a
 least-squares refit on the inliers. When the inliers span too little (a person standing still)
-the tilt is unobservable and the body's mean pelvis-to-head direction is used (``degenerate``). ``--up-axis`` fixes the
+the tilt is unobservable and the body's own up direction is used (``degenerate``): the mean
+direction from the feet to the mean body joint (centre-of-mass proxy; :func:`body_up`).
+Measured on the 18 OMOMO clips of ``../shared/data`` seen from a camera pitched 25 degrees: tilt
+error median 0.6 deg, max 4.4 deg (``tests/test_realworld_ground_shared.py``). ``--up-axis`` fixes the
 normal, ``--ground-height`` the plane offset along it.
 
 World axes: z = up normal; x = the input x axis projected on the ground (input z when x is nearly
@@ -29,6 +32,8 @@ from repho.errors import RephoError
 
 FOOT_GROUPS = ((7, 10), (8, 11))
 """(ankle, toe) joints of the left and right foot, SMPL-H indices."""
+FOOT_JOINTS = (7, 8, 10, 11)
+"""Both ankles and toes."""
 
 CAMERA_UP = np.array([0.0, -1.0, 0.0])
 """Prior up direction of an OpenCV camera frame (y down)."""
@@ -100,24 +105,52 @@ def foot_support_points(joints: np.ndarray, up: np.ndarray) -> np.ndarray:
     return np.concatenate(pts, 0)
 
 
-def object_support_points(vertices: np.ndarray, up: np.ndarray, band: float) -> np.ndarray:
-    """(T, V, 3) -> (K, 3): per frame the extremes of the object's lowest patch.
-
-    The patch is the vertices within ``band`` of the frame's lowest one along ``up`` (a box's bottom
-    face, a chair's leg tips); its extremes along four horizontal directions (up to 8 points, all
-    corners of a rectangle) let a static object alone fix the ground's tilt.
-    """
+def _horizontal_axes(up: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     e = np.array([1.0, 0.0, 0.0]) if abs(up[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
     h1 = e - (e @ up) * up
     h1 /= np.linalg.norm(h1)
-    h2 = np.cross(up, h1)
-    out = []
-    for v in vertices:
-        h = v @ up
-        patch = v[h < h.min() + band]
-        ext = [patch[f(patch @ axis)] for axis in (h1, h2, h1 + h2, h1 - h2) for f in (np.argmin, np.argmax)]
-        out.append(np.unique(np.array(ext), axis=0))
-    return np.concatenate(out, 0)
+    return h1, np.cross(up, h1)
+
+
+def _extremes(points: np.ndarray, mask: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(T, H, 3) candidates, (T, H) mask -> (K, 3) per frame the distinct masked points extreme
+    along four horizontal directions (up to 8 per frame)."""
+    h1, h2 = _horizontal_axes(up)
+    idx = []
+    for axis in (h1, h2, h1 + h2, h1 - h2):
+        c = points @ axis
+        idx += [np.where(mask, c, np.inf).argmin(1), np.where(mask, c, -np.inf).argmax(1)]
+    idx = np.sort(np.stack(idx, 1), axis=1)
+    keep = np.ones(idx.shape, dtype=bool)
+    keep[:, 1:] = idx[:, 1:] != idx[:, :-1]
+    return points[np.arange(points.shape[0])[:, None], idx][keep]
+
+
+def object_support_points(vertices: np.ndarray, up: np.ndarray, band: float) -> np.ndarray:
+    """(T, V, 3) vertices of a rigid object -> (K, 3): per frame the extremes of its resting face.
+
+    The resting face is the convex-hull facet whose outward normal points most nearly down (along
+    ``-up``), so a chair's four leg tips or a box's bottom face are found even when ``up`` is off by
+    tens of degrees; the hull vertices within ``band`` of that facet's plane form the patch, and
+    its extremes along four horizontal directions (up to 8 points) let a static object alone fix
+    the ground's tilt. The hull is computed once (frame 0): a rigid motion keeps its facets.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(vertices[0])
+    except QhullError:  # flat or degenerate vertex sets: the lowest vertices along up
+        h = vertices @ up
+        return _extremes(vertices, h < h.min(1, keepdims=True) + band, up)
+    tri = vertices[:, hull.simplices]  # (T, F, 3, 3)
+    n = np.cross(tri[:, :, 1] - tri[:, :, 0], tri[:, :, 2] - tri[:, :, 0])
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    n *= np.sign(np.sum(n[0] * hull.equations[:, :3], axis=1))[None, :, None]  # outward, as in frame 0
+    t = np.arange(vertices.shape[0])
+    k = np.argmin(n @ up, axis=1)
+    hv = vertices[:, hull.vertices]  # (T, H, 3)
+    dist = np.abs(np.einsum("thc,tc->th", hv - tri[t, k, 0][:, None], n[t, k]))
+    return _extremes(hv, dist < band, up)
 
 
 def _score(points: np.ndarray, n: np.ndarray, d: float, cfg: GroundConfig) -> tuple[float, np.ndarray]:
@@ -206,10 +239,14 @@ def fit_plane(
 
 
 def body_up(joints: np.ndarray, prior_up: np.ndarray, max_tilt_deg: float) -> np.ndarray:
-    """(T, 52, 3) joints -> mean pelvis-to-head direction (gravity for a mostly upright person, to a
-    few degrees: the rest pose of the default skeleton leans 3.7 deg back);
-    ``prior_up`` when that direction is farther than ``max_tilt_deg`` from it (lying, upside down)."""
-    d = joints[:, 15] - joints[:, 0]
+    """(T, 52, 3) joints -> gravity from the body: the mean direction from the mid-foot point to the
+    mean of the 22 body joints (a centre-of-mass proxy, which balance keeps above the feet).
+
+    Measured on the 18 OMOMO clips of ``../shared/data`` (people bending to lift boxes): 1-10 deg
+    from the true up, median ~4 deg (the pelvis-to-head direction is 13-61 deg off there).
+    Returns ``prior_up`` when the estimate is farther than ``max_tilt_deg`` from it.
+    """
+    d = joints[:, :22].mean(1) - joints[:, list(FOOT_JOINTS)].mean(1)
     d = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
     m = d.mean(0)
     if np.linalg.norm(m) < 1e-6:
