@@ -304,6 +304,11 @@ def estimate_ground(
         parts.append(f"--ground-height {ground_height}")
     r = points @ n - d
     rms = float(np.sqrt(np.mean(r[inl] ** 2))) if inl.any() else float("nan")
+    if ground_height is None and inl.any() and r[inl].min() < 0:
+        # lower the plane to its lowest inlier: a supported point below the ground would start the
+        # simulation in penetration, a few millimetres of air only drop the body onto the ground
+        d += float(r[inl].min())
+        parts.append(f"lowered {100 * -r[inl].min():.1f} cm to the lowest support point")
     rot, t = world_from_ground(n, d)
     return GroundFit(
         rotation=rot, translation=t, normal=n, height=float(d), residual_rms=rms,
