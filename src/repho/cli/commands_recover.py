@@ -75,7 +75,8 @@ def register(app: typer.Typer) -> None:
 
 
 class _Bar:
-    """A tqdm progress bar over epochs; events are printed above it."""
+    """A tqdm progress bar over epochs (or over the time budget when there is one); events are
+    printed above it."""
 
     def __init__(self, total: int | None) -> None:
         self.total = total
@@ -88,10 +89,15 @@ class _Bar:
         return self
 
     def update(self, progress) -> None:
-        if self.bar.total != progress.max_epochs:
-            self.bar.total = progress.max_epochs
-        self.bar.n = progress.epoch
-        self.bar.set_postfix({f"L_{k}": f"{v:.1f}" for k, v in progress.mean_length.items()}, refresh=False)
+        postfix = {f"L_{k}": f"{v:.1f}" for k, v in progress.mean_length.items()}
+        if progress.budget_s is None:  # the epoch count decides the end
+            self.bar.total, self.bar.n = progress.max_epochs, progress.epoch
+        else:  # the time budget does: show seconds of it, and the epoch beside
+            self.bar.unit = "s"
+            self.bar.total = int(round(progress.budget_s))
+            self.bar.n = int(min(progress.elapsed_s, progress.budget_s))
+            postfix = {"epoch": progress.epoch, **postfix}
+        self.bar.set_postfix(postfix, refresh=False)
         self.bar.refresh()
         for event in progress.events:
             self.bar.write(f"epoch {progress.epoch}: {event}")

@@ -68,6 +68,10 @@ class RecoverProgress:
     """Mean stored L per direction."""
     events: list[str] = field(default_factory=list)
     """Mode switches and Alg. 3 updates of this epoch."""
+    elapsed_s: float = 0.0
+    """Wall time since the run (or this resume) started."""
+    budget_s: float | None = None
+    """The time budget, when the run has one (then it, not max_epochs, decides the end)."""
 
 
 def recover(
@@ -108,7 +112,7 @@ def recover(
             epoch_s.append(report.seconds)
             _log_epoch(writer, report)
             if on_progress is not None:
-                on_progress(_progress(trainer, report, rl.max_epochs))
+                on_progress(_progress(trainer, report, rl.max_epochs, time.monotonic() - t_start, budget_s))
             if trainer.epoch % rl.checkpoint_every == 0 and trainer.epoch < rl.max_epochs:
                 res = compute_result(problem, trainer, result_env, cfg)
                 write_intermediate(folder, problem, res, trainer.epoch)
@@ -242,9 +246,10 @@ def _log_result(writer, trainer: RecoveryTrainer, res: RecoveryResult) -> None:
     writer.add_figure("buffers/L", fig, trainer.epoch, close=True)
 
 
-def _progress(trainer: RecoveryTrainer, report: RecoveryEpoch, max_epochs: int) -> RecoverProgress:
+def _progress(trainer: RecoveryTrainer, report: RecoveryEpoch, max_epochs: int, elapsed_s: float,
+              budget_s: float | None) -> RecoverProgress:
     mean_l = {direction_name(d): float(lr.bufs.self_.length.mean()) for d, lr in trainer.learners.items()}
-    return RecoverProgress(trainer.epoch, max_epochs, report.seconds, mean_l, list(report.events))
+    return RecoverProgress(trainer.epoch, max_epochs, report.seconds, mean_l, list(report.events), elapsed_s, budget_s)
 
 
 def _out_of_budget(t_start: float, budget_s: float, epoch_s: list[float]) -> bool:
