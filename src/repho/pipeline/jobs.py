@@ -100,7 +100,9 @@ def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, preset: str, r
         if resources.address:
             ray.init(address=resources.address, log_to_driver=False)
         else:
-            ray.init(num_cpus=resources.local_cpus, include_dashboard=False, log_to_driver=False)
+            # a local instance serves this machine only: bind it to the loopback address
+            ray.init(num_cpus=resources.local_cpus, include_dashboard=False, log_to_driver=False,
+                     _node_ip_address="127.0.0.1")
         started = True
     try:
         remote = ray.remote(run_job).options(num_cpus=resources.cpus_per_job, num_gpus=resources.gpus_per_job)
