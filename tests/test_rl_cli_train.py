@@ -22,3 +22,13 @@ def test_repho_train_example(tmp_path):
     assert json.loads((run / "result.json").read_text())["epochs"] == 2
     assert main(["train", str(seq), "--out", str(run)]) == 2  # exists: a one-line user error
 
+
+
+def test_repho_train_stops_at_the_time_budget(tmp_path):
+    seq = tmp_path / "example.npz"
+    assert main(["example", "--out", str(seq)]) == 0
+    run = tmp_path / "run"
+    # 10000 epochs would take hours; a 1-second budget stops after the first epoch or so.
+    assert main(["train", str(seq), "--out", str(run), "--epochs", "10000", "--budget-minutes", "0.02", *TINY]) == 0
+    result = json.loads((run / "result.json").read_text())
+    assert 1 <= result["epochs"] < 10000

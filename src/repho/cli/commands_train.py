@@ -41,6 +41,7 @@ def register(app: typer.Typer) -> None:
         init: Path = typer.Option(None, "--init", help="Start from this checkpoint's policy (pi_pre)."),
         overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
         fmt: str = typer.Option(None, "--format", help="Force the input format."),
+        budget_minutes: float = typer.Option(None, "--budget-minutes", help="Stop training after about this long."),
         as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     ) -> None:
         """Train a PPO tracking policy (baseline RSI) on one sequence; evaluate it from frame 0."""
@@ -62,7 +63,8 @@ def register(app: typer.Typer) -> None:
             folder = run_folder.create(out, cfg, input_path)
         problem = build_problem(input_path, fmt, cfg)
         with _ProgressBar(cfg.rl.max_epochs) as show:
-            result = train(problem, folder, cfg, resume=resume, init=init, on_progress=show)
+            budget_s = None if budget_minutes is None else 60.0 * budget_minutes
+            result = train(problem, folder, cfg, resume=resume, init=init, on_progress=show, budget_s=budget_s)
         emit({"run": str(folder.root), **result}, as_json,
              [f"run: {folder.root}", f"epochs: {result['epochs']}",
               f"fraction tracked from frame 0: {result['fraction_tracked_from_frame_0']:.3f}"])
