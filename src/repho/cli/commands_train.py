@@ -62,7 +62,7 @@ def register(app: typer.Typer) -> None:
             cfg = resolve(preset, values)
             folder = run_folder.create(out, cfg, input_path)
         problem = build_problem(input_path, fmt, cfg)
-        with _ProgressBar(cfg.rl.max_epochs) as show:
+        with _ProgressBar(cfg.rl.max_epochs, None if budget_minutes is None else 60.0 * budget_minutes) as show:
             budget_s = None if budget_minutes is None else 60.0 * budget_minutes
             result = train(problem, folder, cfg, resume=resume, init=init, on_progress=show, budget_s=budget_s)
         emit({"run": str(folder.root), **result}, as_json,
@@ -71,21 +71,35 @@ def register(app: typer.Typer) -> None:
 
 
 class _ProgressBar:
-    """tqdm bar over epochs, showing steps/s, mean episode length and the ETA."""
+    """tqdm bar over epochs (over the seconds of the budget when there is one), showing steps/s,
+    mean episode length and the ETA."""
 
-    def __init__(self, total: int) -> None:
-        self.total = total
+    def __init__(self, total: int, budget_s: float | None) -> None:
+        self.total, self.budget_s = total, budget_s
 
     def __enter__(self):
+        import time
+
         from tqdm import tqdm
 
-        self.bar = tqdm(total=self.total, unit="epoch", dynamic_ncols=True, file=sys.stderr)
+        self.started = time.monotonic()
+        if self.budget_s is None:
+            self.bar = tqdm(total=self.total, unit="epoch", dynamic_ncols=True, file=sys.stderr)
+        else:  # the time budget ends the run, so the bar counts its seconds
+            self.bar = tqdm(total=int(round(self.budget_s)), unit="s", dynamic_ncols=True, file=sys.stderr)
         return self.show
 
     def show(self, progress) -> None:
-        self.bar.n = progress.epoch
-        self.bar.set_postfix(steps_s=f"{progress.steps_per_s:.0f}", ep_len=f"{progress.mean_episode_length:.1f}",
-                             eta=f"{progress.eta_s / 60:.1f}min", refresh=False)
+        import time
+
+        postfix = {"steps_s": f"{progress.steps_per_s:.0f}", "ep_len": f"{progress.mean_episode_length:.1f}"}
+        if self.budget_s is None:
+            self.bar.n = progress.epoch
+            postfix["eta"] = f"{progress.eta_s / 60:.1f}min"
+        else:
+            self.bar.n = int(min(time.monotonic() - self.started, self.budget_s))
+            postfix = {"epoch": progress.epoch, **postfix}
+        self.bar.set_postfix(postfix, refresh=False)
         self.bar.refresh()
 
     def __exit__(self, *exc) -> None:
