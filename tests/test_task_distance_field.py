@@ -8,12 +8,20 @@ from repho.task.config import DistanceFieldConfig
 from repho.task.distance_field import build_distance_field
 
 
+def _box_surface_distance(pts: np.ndarray, half: np.ndarray) -> np.ndarray:
+    """Exact distance from points to the surface of an axis-aligned box centred at the origin."""
+    q = np.abs(pts) - half
+    outside = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+    inside = -q.max(axis=1)  # distance to the nearest face from inside
+    return np.where(q.max(axis=1) > 0, outside, inside)
+
+
 def test_box_distances_near_and_far():
     box = trimesh.creation.box(extents=(0.4, 0.3, 0.2))
     field = build_distance_field(box.vertices, box.faces, DistanceFieldConfig(samples=20_000))
     rng = np.random.default_rng(0)
     pts = rng.uniform(-0.6, 0.6, (4000, 3))
-    exact = np.abs(trimesh.proximity.signed_distance(box, pts))
+    exact = _box_surface_distance(pts, np.array([0.2, 0.15, 0.1]))
     got = field(torch.tensor(pts, dtype=torch.float32)).numpy()
     near = exact < 0.1
     assert np.abs(got - exact)[near].max() < 0.006  # within ~half the sample spacing + voxel
