@@ -110,9 +110,10 @@ class TrackingEnv:
         sim = self._sim_frame()
         self.prev_hinge_vel[t_ids] = sim.hinge_vel[t_ids].reshape(len(ids), -1)
         self.prev_object_vel[t_ids] = sim.object_linvel[t_ids]
-        phys = self._phys(sim)
-        obs = observe(phys, self._futures(), self.cfg.observation)
-        return torch.nan_to_num(obs[t_ids], nan=0.0, posinf=0.0, neginf=0.0)
+        # observe the reset envs only (resets happen every step; the others keep their observation)
+        sub = type(sim)(**{f.name: getattr(sim, f.name)[t_ids] for f in dataclasses.fields(sim)})
+        obs = observe(self._phys(sub), self._futures(t_ids), self.cfg.observation)
+        return torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
 
     # ------------------------------------------------------------------------------ step
     def step(self, actions: torch.Tensor) -> StepOut:
@@ -195,8 +196,10 @@ class TrackingEnv:
     def _phys(self, sim) -> PhysState:
         return phys_state_from_frame(sim, self.reference.field)
 
-    def _futures(self) -> list[RefFrames]:
-        return [self.reference.frames(self.frame + self.direction * int(k), self.direction) for k in self._offsets]
+    def _futures(self, env_ids: torch.Tensor | None = None) -> list[RefFrames]:
+        """Reference frames ``cfg.observation.future_offsets`` ahead, of all envs or of ``env_ids``."""
+        frame, direction = (self.frame, self.direction) if env_ids is None else (self.frame[env_ids], self.direction[env_ids])
+        return [self.reference.frames(frame + direction * int(k), direction) for k in self._offsets]
 
     def _reward_terms(self, sim, phys: PhysState, ref: RefFrames, hand_contact: torch.Tensor) -> dict[str, torch.Tensor]:
         rc = self.cfg.reward
