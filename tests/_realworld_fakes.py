@@ -86,8 +86,6 @@ FLOOR_Y = 1.037
 
 def object_track(t: int, cam):
     """Object rotation (T,3,3) and translation (T,3): a 0.3 m high box resting on the floor."""
-    from scipy.spatial.transform import Rotation
-
     rot = np.tile(cam.as_matrix(), (t, 1, 1))
     trans = cam.apply(np.stack([np.full(t, 1.0), np.full(t, 0.887), np.full(t, 3.0)], 1))
     return rot, trans

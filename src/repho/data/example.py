@@ -21,6 +21,7 @@ little so tests can ask for variety while ``seed=0`` stays the documented defaul
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -89,28 +90,13 @@ class ExampleConfig:
             return self
         rng = np.random.default_rng(self.seed)
         scale = rng.uniform(0.92, 1.08, size=3)
-        return ExampleConfig(
-            seed=self.seed,
-            fps=self.fps,
-            box_size=tuple(float(s * k) for s, k in zip(self.box_size, scale)),
-            box_distance=float(self.box_distance + rng.uniform(-0.1, 0.1)),
-            grasp_forward=self.grasp_forward,
-            walk_in_steps=self.walk_in_steps,
-            carry_distance=float(self.carry_distance + rng.uniform(-0.1, 0.1)),
-            carry_steps=self.carry_steps,
-            step_time=float(self.step_time * rng.uniform(0.9, 1.1)),
-            squat_time=float(self.squat_time * rng.uniform(0.9, 1.1)),
-            reach_time=self.reach_time,
-            hold_height=self.hold_height,
-            hold_forward=self.hold_forward,
-            squat_pelvis_drop=self.squat_pelvis_drop,
-            squat_pelvis_back=self.squat_pelvis_back,
-            squat_lean=self.squat_lean,
-            walk_pelvis_drop=self.walk_pelvis_drop,
-            stand_pelvis_drop=self.stand_pelvis_drop,
-            step_height=self.step_height,
-            palm_clearance=self.palm_clearance,
-        )
+        box_size = tuple(float(s * k) for s, k in zip(self.box_size, scale))
+        box_distance = float(self.box_distance + rng.uniform(-0.1, 0.1))
+        carry_distance = float(self.carry_distance + rng.uniform(-0.1, 0.1))
+        step_time = float(self.step_time * rng.uniform(0.9, 1.1))
+        squat_time = float(self.squat_time * rng.uniform(0.9, 1.1))
+        return dataclasses.replace(self, box_size=box_size, box_distance=box_distance,
+                                   carry_distance=carry_distance, step_time=step_time, squat_time=squat_time)
 
 
 def _smooth(x: np.ndarray) -> np.ndarray:

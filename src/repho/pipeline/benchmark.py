@@ -116,7 +116,7 @@ def write_report(out: Path, methods: tuple[str, ...], jobs: list[Job], payloads:
         for seg in filter(None, payload["segments"].split(";")):
             start, end = seg.split("-")
             seg_lines.append(f"| {job.name} | {job.method} | {start} | {end} |")
-    write_text_atomic(Path(out) / "segments.md", f"# Successful segments (Table S.5 layout)\n\n" +
+    write_text_atomic(Path(out) / "segments.md", "# Successful segments (Table S.5 layout)\n\n" +
                       "\n".join(seg_lines) + "\n")
     plot_dir = Path(out) / "plots"
     plots.plot_method_bars(rows, plot_dir / "methods.png")
