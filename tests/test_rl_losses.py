@@ -4,7 +4,7 @@ import math
 
 import torch
 
-from repho.rl.losses import approx_kl, bounds_loss, clipped_surrogate_loss, value_loss
+from repho.rl.losses import adapted_lr, bounds_loss, clipped_surrogate_loss, gaussian_kl, value_loss
 from repho.rl.networks import gaussian_log_prob
 
 
@@ -32,13 +32,30 @@ def test_clipped_surrogate_gradient_zero_when_clipped():
     assert float(new.grad) == 0.0
 
 
-def test_value_loss_and_kl():
+def test_value_loss_hand_value():
     torch.testing.assert_close(value_loss(torch.tensor([1.0, 3.0]), torch.tensor([0.0, 1.0])), torch.tensor(2.5))
-    x = torch.tensor([0.1, -0.4])
-    assert float(approx_kl(x, x)) == 0.0
-    # log r = ln 2: (2 - 1) - ln 2
-    torch.testing.assert_close(approx_kl(torch.tensor([math.log(2.0)]), torch.zeros(1)),
-                               torch.tensor(1.0 - math.log(2.0)))
+
+
+def test_gaussian_kl_matches_torch_and_hand_value():
+    old_mean, mean = torch.tensor([[0.2, -1.0], [0.0, 0.5]]), torch.tensor([[0.3, -0.8], [0.1, 0.4]])
+    old_ls, ls = torch.tensor([-0.5, 0.3]).expand(2, 2), torch.tensor([-0.4, 0.1]).expand(2, 2)
+    ref = torch.distributions.kl_divergence(
+        torch.distributions.Normal(old_mean, old_ls.exp()), torch.distributions.Normal(mean, ls.exp())
+    ).sum(-1).mean()
+    torch.testing.assert_close(gaussian_kl(old_mean, old_ls, mean, ls), ref)
+    # equal std: KL = (mu_old - mu)^2 / (2 s^2); s = 0.1, shift 0.1 in one dim -> 0.5
+    s = torch.full((1, 3), math.log(0.1))
+    torch.testing.assert_close(gaussian_kl(torch.zeros(1, 3), s, torch.tensor([[0.1, 0.0, 0.0]]), s),
+                               torch.tensor(0.5))
+    assert float(gaussian_kl(old_mean, old_ls, old_mean, old_ls)) == 0.0
+
+
+def test_adapted_lr_steps_by_1_5_within_bounds():
+    assert adapted_lr(1e-4, kl=0.05, desired_kl=0.01, bounds=(1e-6, 1e-3)) == 1e-4 / 1.5
+    assert adapted_lr(1e-4, kl=0.001, desired_kl=0.01, bounds=(1e-6, 1e-3)) == 1e-4 * 1.5
+    assert adapted_lr(1e-4, kl=0.01, desired_kl=0.01, bounds=(1e-6, 1e-3)) == 1e-4
+    assert adapted_lr(9e-4, kl=0.0, desired_kl=0.01, bounds=(1e-6, 1e-3)) == 1e-3
+    assert adapted_lr(1.2e-6, kl=1.0, desired_kl=0.01, bounds=(1e-6, 1e-3)) == 1e-6
 
 
 def test_gaussian_log_prob_matches_torch_normal():

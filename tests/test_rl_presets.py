@@ -16,6 +16,7 @@ def test_paper_is_table_s3():
     assert (c.minibatch_size, c.horizon, c.bounds_loss_coef, c.max_episode_length, c.max_epochs) == (
         16384, 32, 10.0, 300, 2000)
     assert c.num_envs == 1024 and c.clip_epsilon == 0.2 and not c.learn_std
+    assert c.lr_schedule == "constant" and c.actor_output_gain == 1.0  # InterMimic: constant rate, default init
 
 
 def test_cpu_keeps_the_method():

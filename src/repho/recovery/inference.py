@@ -55,7 +55,7 @@ def infer(
     causes: tuple[str, ...] = ()
     for _ in range(max_steps):
         with torch.no_grad():
-            actions, _ = agent.act(agent.normalize(obs, update=False), deterministic=True)
+            actions, _, _ = agent.act(agent.normalize(obs, update=False), deterministic=True)
         out = env.step(actions)
         obs = out.obs
         m = env.measure()

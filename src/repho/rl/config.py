@@ -13,8 +13,12 @@ fixed Gaussian std with log-std -2.9, and a ReLU MLP [1024, 1024, 512] for both 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import Literal
 
 from repho.errors import RephoError
+
+
+LrSchedule = Literal["constant", "adaptive"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +53,16 @@ class PPOConfig:
     """Adam learning rate of the actor (Table S.3: 2e-5)."""
     critic_lr: float = 1e-4
     """Adam learning rate of the critic, a separate Adam optimiser (Table S.3: 1e-4)."""
+    lr_schedule: LrSchedule = "constant"
+    """``constant``: the Table S.3 rates throughout (InterMimic); ``adaptive``: after every minibatch
+    the actor's rate is divided by 1.5 when the exact Gaussian KL to the collecting policy exceeds
+    2 x ``desired_kl`` and multiplied by 1.5 when it is below half of it (rl_games / rsl_rl), within
+    ``lr_bounds``. The critic keeps ``critic_lr``. The current rate lives in the optimiser state, so
+    checkpoints carry it."""
+    desired_kl: float = 0.01
+    """Target KL per minibatch of the ``adaptive`` schedule (rsl_rl 0.01; rl_games ``kl_threshold`` 0.008)."""
+    lr_bounds: tuple[float, float] = (1e-6, 1e-3)
+    """Lowest and highest actor rate the ``adaptive`` schedule may reach."""
     value_loss_coef: float = 5.0
     """Scale of the MSE value loss (InterMimic ``critic_coef: 5``; with its own Adam it barely matters)."""
     max_grad_norm: float | None = None
@@ -69,6 +83,10 @@ class PPOConfig:
     """False = fixed action std (InterMimic/PhysHOI ``fixed_sigma``, ``learn_sigma: False``)."""
     init_log_std: float = -2.9
     """Log of the action std (InterMimic ``sigma_init: -2.9``, std = 0.055 in normalised action units)."""
+    actor_output_gain: float = 1.0
+    """Factor on the initial weights and bias of the actor's last layer. 1 = PyTorch's default init
+    (rl_games ``mu_init: default``, InterMimic); a small value starts the policy mean near 0, which
+    with relative actions means "play the reference" (brax / SB3 use 0.01 for the same reason)."""
     checkpoint_every: int = 100
     """Epochs between periodic checkpoints (InterMimic ``save_frequency: 100``)."""
     seed: int = 0
@@ -82,6 +100,10 @@ class PPOConfig:
             raise RephoError(
                 f"config: rl.minibatch_size: {self.minibatch_size} does not divide num_envs x horizon = {batch}"
             )
+        if self.lr_schedule not in ("constant", "adaptive"):
+            raise RephoError(f"config: rl.lr_schedule: unknown {self.lr_schedule!r} (constant, adaptive)")
+        if not 0 < self.lr_bounds[0] <= self.lr_bounds[1]:
+            raise RephoError(f"config: rl.lr_bounds: need 0 < low <= high, got {self.lr_bounds}")
         if self.activation not in ("relu", "elu", "tanh"):
             raise RephoError(f"config: rl.activation: unknown {self.activation!r} (relu, elu, tanh)")
 
@@ -106,4 +128,12 @@ class PPOConfig:
             critic_hidden=(512, 256),
             # 16x fewer samples per epoch, so an epoch is short; checkpoint twice as often.
             checkpoint_every=50,
+            # with 153 action dims, a fixed std of 0.055 and a 2,527-wide input, Adam's first steps
+            # at the Table S.3 rate move the mean by several stds: measured on the built-in example,
+            # KL 1-90 and 70-85 % of samples clipped every epoch, i.e. updates the clip throws away.
+            # The KL-adaptive rate (start 2e-5) keeps KL near 0.01 and clipping near 33 %.
+            lr_schedule="adaptive",
+            # start as "play the reference" (relative actions): mean reward 0.27 instead of 0.22 at
+            # epoch 1 on the built-in example.
+            actor_output_gain=0.01,
         )

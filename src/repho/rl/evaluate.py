@@ -44,7 +44,7 @@ def track_from(
     available = (num_frames - 1 - start_frame) if direction > 0 else start_frame
     for _ in range(num_frames + 1):
         with torch.no_grad():
-            actions, _ = agent.act(agent.normalize(obs, update=False), deterministic=True)
+            actions, _, _ = agent.act(agent.normalize(obs, update=False), deterministic=True)
         out = env.step(actions)
         if record is not None:
             record(out)

@@ -30,7 +30,25 @@ def bounds_loss(mean: torch.Tensor, soft_limit: float) -> torch.Tensor:
     return (high + low).sum(dim=-1).mean()
 
 
-def approx_kl(log_prob: torch.Tensor, old_log_prob: torch.Tensor) -> torch.Tensor:
-    """Low-variance KL(old || new) estimate ``E[(r - 1) - log r]`` (Schulman's k3), for logging."""
-    log_ratio = log_prob - old_log_prob
-    return (torch.exp(log_ratio) - 1.0 - log_ratio).mean()
+def gaussian_kl(
+    old_mean: torch.Tensor, old_log_std: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
+) -> torch.Tensor:
+    """Mean over samples of the exact KL(old || new) between diagonal Gaussians, summed over dims:
+
+    ``sum_i log(s_i / s_old_i) + (s_old_i^2 + (mu_old_i - mu_i)^2) / (2 s_i^2) - 1/2``. Drives the
+    adaptive learning rate (rl_games / rsl_rl compute the same closed form).
+    """
+    var_ratio = torch.exp(2.0 * (old_log_std - log_std))
+    mean_term = (old_mean - mean).square() * torch.exp(-2.0 * log_std)
+    per_dim = (log_std - old_log_std) + 0.5 * (var_ratio + mean_term) - 0.5
+    return per_dim.sum(dim=-1).mean()
+
+
+def adapted_lr(lr: float, kl: float, desired_kl: float, bounds: tuple[float, float]) -> float:
+    """rl_games / rsl_rl adaptive schedule: ``lr / 1.5`` when ``kl > 2 desired``, ``lr * 1.5`` when
+    ``kl < desired / 2``, else unchanged; clamped to ``bounds``."""
+    if kl > 2.0 * desired_kl:
+        lr = lr / 1.5
+    elif kl < 0.5 * desired_kl:
+        lr = lr * 1.5
+    return min(max(lr, bounds[0]), bounds[1])

@@ -26,10 +26,13 @@ class GaussianActor(nn.Module):
 
     def __init__(
         self, obs_dim: int, action_dim: int, hidden: tuple[int, ...], activation: str,
-        init_log_std: float, learn_std: bool,
+        init_log_std: float, learn_std: bool, output_gain: float = 1.0,
     ) -> None:
         super().__init__()
         self.mean_net = mlp(obs_dim, hidden, action_dim, activation)
+        with torch.no_grad():  # output_gain < 1 starts the mean near 0 (see PPOConfig.actor_output_gain)
+            self.mean_net[-1].weight.mul_(output_gain)
+            self.mean_net[-1].bias.mul_(output_gain)
         log_std = torch.full((action_dim,), float(init_log_std))
         if learn_std:
             self.log_std = nn.Parameter(log_std)

@@ -15,7 +15,7 @@ from torch import nn
 from repho.errors import RephoError
 from repho.rl.config import PPOConfig
 from repho.rl.gae import compute_gae
-from repho.rl.losses import approx_kl, bounds_loss, clipped_surrogate_loss, value_loss
+from repho.rl.losses import adapted_lr, bounds_loss, clipped_surrogate_loss, gaussian_kl, value_loss
 from repho.rl.networks import Critic, GaussianActor
 from repho.rl.normalizer import RunningNormalizer
 from repho.rl.storage import RolloutStorage
@@ -29,7 +29,8 @@ class PPOAgent:
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.device = torch.device(cfg.device)
         self.actor = GaussianActor(
-            obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std, cfg.learn_std
+            obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std, cfg.learn_std,
+            cfg.actor_output_gain,
         ).to(self.device)
         self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation).to(self.device)
         self.normalizer = RunningNormalizer(obs_dim, clip=cfg.obs_clip).to(self.device)
@@ -45,11 +46,19 @@ class PPOAgent:
         return self.normalizer(obs)
 
     @torch.no_grad()
-    def act(self, obs_norm: torch.Tensor, deterministic: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
-        """Actions ``(N, A)`` and their log-probabilities ``(N,)`` (the mean when deterministic)."""
+    def act(
+        self, obs_norm: torch.Tensor, deterministic: bool = False
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Actions ``(N, A)`` (the mean when deterministic), their log-probabilities ``(N,)`` and
+        the action mean ``(N, A)``."""
         mean = self.actor(obs_norm)
         actions = mean if deterministic else self.actor.sample(mean)
-        return actions, self.actor.log_prob(mean, actions)
+        return actions, self.actor.log_prob(mean, actions), mean
+
+    @property
+    def actor_lr(self) -> float:
+        """The actor's current learning rate (moves under ``lr_schedule = adaptive``)."""
+        return float(self.actor_opt.param_groups[0]["lr"])
 
     @torch.no_grad()
     def value(self, obs_norm: torch.Tensor) -> torch.Tensor:
@@ -77,6 +86,13 @@ class PPOAgent:
         for mb in storage.minibatches(cfg.minibatch_size, cfg.mini_epochs):
             mean = self.actor(mb.obs)
             log_prob = self.actor.log_prob(mean, mb.actions)
+            with torch.no_grad():
+                kl = float(gaussian_kl(mb.old_mean, storage.log_std.expand_as(mean), mean,
+                                       self.actor.log_std.expand_as(mean)))
+            if cfg.lr_schedule == "adaptive":
+                lr = adapted_lr(self.actor_lr, kl, cfg.desired_kl, cfg.lr_bounds)
+                for group in self.actor_opt.param_groups:
+                    group["lr"] = lr
             surrogate = clipped_surrogate_loss(log_prob, mb.old_log_prob, mb.advantages, cfg.clip_epsilon)
             b_loss = bounds_loss(mean, cfg.bounds_soft_limit)
             entropy = self.actor.entropy(mean).mean()
@@ -89,13 +105,16 @@ class PPOAgent:
             with torch.no_grad():
                 ratio = torch.exp(log_prob - mb.old_log_prob)
                 sums["clip_fraction"] += float(((ratio - 1.0).abs() > cfg.clip_epsilon).float().mean())
-                sums["kl"] += float(approx_kl(log_prob, mb.old_log_prob))
+                sums["kl"] += kl
             sums["loss/actor"] += float(surrogate.detach())
             sums["loss/critic"] += float(c_loss.detach())
             sums["loss/bounds"] += float(b_loss.detach())
             sums["loss/entropy"] += float(entropy.detach())
             steps += 1
-        return {k: v / steps for k, v in sums.items()}
+        out = {k: v / steps for k, v in sums.items()}
+        out["lr/actor"] = self.actor_lr
+        out["policy/std"] = float(self.actor.log_std.detach().exp().mean())
+        return out
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, normaliser and both optimisers (everything an update depends on)."""

@@ -131,9 +131,10 @@ class Runner:
         bootstrap = torch.zeros_like(st.values)
         truncated_mask = torch.zeros_like(st.done)
         obs = self.obs
+        st.log_std.copy_(agent.actor.log_std.detach())
         for t in range(cfg.horizon):
             obs_n = agent.normalize(obs, update=True)
-            actions, log_prob = agent.act(obs_n)
+            actions, log_prob, mean = agent.act(obs_n)
             values = agent.value(obs_n)
             out = self.env.step(actions)
             self.episode_step += 1
@@ -141,7 +142,7 @@ class Runner:
             terminated = out.terminated.bool()
             truncated = (out.truncated.bool() | time_limit) & ~terminated
             done = terminated | truncated
-            st.add(t, obs_n, actions, log_prob, values, out.reward, terminated, done)
+            st.add(t, obs_n, actions, log_prob, values, out.reward, terminated, done, mean)
             self.frame[:] = _to_numpy(out.info["frame"])
             self.state = _to_numpy(out.info["state"]).astype(np.float64, copy=True)
             done_np = _to_numpy(done).astype(bool)

@@ -18,6 +18,8 @@ class Minibatch:
     """(N, A) actions taken."""
     old_log_prob: torch.Tensor
     """(N,) log-probability under the policy that collected them."""
+    old_mean: torch.Tensor
+    """(N, A) action mean of the policy that collected them (for the exact KL)."""
     advantages: torch.Tensor
     """(N,) GAE advantages (normalised when the config says so)."""
     returns: torch.Tensor
@@ -33,6 +35,9 @@ class RolloutStorage:
         self.obs = torch.zeros(*shape, obs_dim, device=device)
         self.actions = torch.zeros(*shape, action_dim, device=device)
         self.log_prob = torch.zeros(shape, device=device)
+        self.mean = torch.zeros(*shape, action_dim, device=device)
+        self.log_std = torch.zeros(action_dim, device=device)
+        """(A,) log-std of the collecting policy (one per horizon: it changes only in updates)."""
         self.values = torch.zeros(shape, device=device)
         self.next_values = torch.zeros(shape, device=device)
         self.rewards = torch.zeros(shape, device=device)
@@ -43,12 +48,13 @@ class RolloutStorage:
 
     def add(
         self, t: int, obs: torch.Tensor, actions: torch.Tensor, log_prob: torch.Tensor, values: torch.Tensor,
-        rewards: torch.Tensor, terminated: torch.Tensor, done: torch.Tensor,
+        rewards: torch.Tensor, terminated: torch.Tensor, done: torch.Tensor, mean: torch.Tensor,
     ) -> None:
         """Write step ``t``: all arguments are ``(E, ...)``."""
         self.obs[t] = obs
         self.actions[t] = actions
         self.log_prob[t] = log_prob
+        self.mean[t] = mean
         self.values[t] = values
         self.rewards[t] = rewards
         self.terminated[t] = terminated
@@ -59,7 +65,7 @@ class RolloutStorage:
         n = self.horizon * self.num_envs
         flat = (
             self.obs.reshape(n, -1), self.actions.reshape(n, -1), self.log_prob.reshape(n),
-            self.advantages.reshape(n), self.returns.reshape(n),
+            self.mean.reshape(n, -1), self.advantages.reshape(n), self.returns.reshape(n),
         )
         for _ in range(mini_epochs):
             order = torch.randperm(n, device=self.obs.device)
