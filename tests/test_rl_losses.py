@@ -64,3 +64,12 @@ def test_gaussian_log_prob_matches_torch_normal():
     x = torch.tensor([[0.0, 0.5]])
     ref = torch.distributions.Normal(mean, log_std.exp()).log_prob(x).sum(-1)
     torch.testing.assert_close(gaussian_log_prob(mean, log_std, x), ref)
+
+
+def test_explained_variance():
+    from repho.rl.ppo import explained_variance
+    r = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    assert explained_variance(r, r) == 1.0
+    assert abs(explained_variance(torch.full((4,), 2.5), r)) < 1e-6  # a constant explains nothing
+    assert explained_variance(-r, r) < 0.0
+    assert math.isnan(explained_variance(r, torch.ones(4)))

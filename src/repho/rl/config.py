@@ -128,11 +128,13 @@ class PPOConfig:
             critic_hidden=(512, 256),
             # 16x fewer samples per epoch, so an epoch is short; checkpoint twice as often.
             checkpoint_every=50,
-            # with 153 action dims, a fixed std of 0.055 and a 2,527-wide input, Adam's first steps
-            # at the Table S.3 rate move the mean by several stds: measured on the built-in example,
-            # KL 1-90 and 70-85 % of samples clipped every epoch, i.e. updates the clip throws away.
-            # The KL-adaptive rate (start 2e-5) keeps KL near 0.01 and clipping near 33 %.
+            # with 153 action dims, a fixed std of 0.055 and a 2,527-wide input, the Table S.3 rate
+            # gave KL 1-90 per epoch and 70-85 % of samples clipped (built-in example, 20 min run):
+            # updates the clip mostly throws away. The KL-adaptive rate (start 2e-5) holds the KL
+            # near desired_kl. 0.03 rather than rsl_rl's 0.01: on one collected batch, the surrogate
+            # gain on held-out envs was 0.0033 per update at KL 0.019 and 0.0088 at KL 0.043.
             lr_schedule="adaptive",
+            desired_kl=0.03,
             # start as "play the reference" (relative actions): mean reward 0.27 instead of 0.22 at
             # epoch 1 on the built-in example.
             actor_output_gain=0.01,

@@ -113,6 +113,7 @@ class PPOAgent:
             steps += 1
         out = {k: v / steps for k, v in sums.items()}
         out["lr/actor"] = self.actor_lr
+        out["value/explained_variance"] = explained_variance(storage.values, storage.returns)
         out["policy/std"] = float(self.actor.log_std.detach().exp().mean())
         return out
 
@@ -146,6 +147,13 @@ class PPOAgent:
         if not policy_only:
             self.actor_opt.load_state_dict(state["actor_opt"])
             self.critic_opt.load_state_dict(state["critic_opt"])
+
+
+def explained_variance(values: torch.Tensor, returns: torch.Tensor) -> float:
+    """``1 - Var(R - V) / Var(R)`` of the values the collection predicted: 1 = perfect critic,
+    0 = no better than a constant, negative = worse (NaN when the returns do not vary)."""
+    var = float(returns.var())
+    return float("nan") if var == 0.0 else 1.0 - float((returns - values).var()) / var
 
 
 def _step(opt: torch.optim.Optimizer, module: nn.Module, loss: torch.Tensor, max_norm: float | None) -> None:
