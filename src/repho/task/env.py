@@ -100,8 +100,10 @@ class TrackingEnv:
         if np.any((dirs != 1) & (dirs != -1)):
             raise RephoError(f"TrackingEnv.reset: direction: must be +1 or -1, got {sorted(set(dirs.tolist()))}")
         self.backend.set_state(ids, states)
-        self._state = np.asarray(self.backend.get_state(), dtype=np.float64)  # a new array: never
-        # mutate one handed out in an earlier step's info["state"]
+        # a new array (never mutate one handed out in an earlier step's info["state"]); only the
+        # reset rows change
+        self._state = self._state.copy()
+        self._state[ids] = self.backend.get_state(ids)
         t_ids = torch.as_tensor(ids, device=self.device)
         self.frame[t_ids] = torch.as_tensor(np.asarray(frames, dtype=np.int64), device=self.device)
         self.direction[t_ids] = torch.as_tensor(dirs.copy(), device=self.device)
@@ -182,7 +184,7 @@ class TrackingEnv:
         targets = self.cfg.action.scale * a
         if self.cfg.action.mode == "relative":
             nxt = self.reference.clamp(self.frame + self.direction)
-            targets = targets + self.reference.frames(nxt, self.direction).hinge.reshape(self.num_envs, -1)
+            targets = targets + self.reference.hinge_at(nxt, self.direction).reshape(self.num_envs, -1)
         return targets
 
     def _sim_frame(self):

@@ -191,6 +191,10 @@ class Reference:
         fields = {name: g[:, a:b].reshape((e,) + shape) for name, (a, b, shape) in self._slices.items()}
         return RefFrames(contact=self.contact[f], **fields)
 
+    def hinge_at(self, frames: torch.Tensor, direction: torch.Tensor) -> torch.Tensor:
+        """(E, 51, 3) hinge targets only (what :meth:`frames` gives as ``hinge``, one gather)."""
+        return self.hinge[direction_index(direction.long()), self.clamp(frames.long())]
+
     def reference_points(self, frames: torch.Tensor, direction: torch.Tensor, count: int | None = None) -> torch.Tensor:
         """(E, count, 3) the first ``count`` (default all P) reference object points at ``frames``."""
         d = direction_index(direction.long())
