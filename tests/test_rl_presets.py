@@ -54,3 +54,12 @@ def test_repho_config_json(capsys):
     assert data["rl"]["minibatch_size"] == 16384 and data["rl"]["actor_lr"] == 2e-5
     assert main(["config", "--preset", "cpu", "--set", "rl.seed=5"]) == 0
     assert "rl.seed: 5" in capsys.readouterr().out
+
+
+def test_physics_step_of_each_preset_keeps_the_30hz_control_step():
+    paper, cpu = resolve("paper"), resolve("cpu")
+    # Table S.1: sim dt 1/60 split into 2 PhysX substeps = 1/120 s steps, 4 per 1/30 s control step
+    assert (paper.scene.timestep, paper.sim.substeps) == (1.0 / 120.0, 4)
+    assert (cpu.scene.timestep, cpu.sim.substeps) == (1.0 / 60.0, 2)
+    for cfg in (paper, cpu):
+        assert abs(cfg.scene.timestep * cfg.sim.substeps - 1.0 / 30.0) < 1e-12

@@ -58,7 +58,7 @@ STAGES: dict[str, type] = {
     "scene": SceneConfig, "sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig,
 }
 """RunConfig field -> stage config class. A class with ``paper()`` / ``cpu()`` gives each preset
-from them; a class without them (SceneConfig, SimConfig) is the same in every preset: its defaults."""
+from them (every stage has both); a class without them would be the same in every preset."""
 
 
 def preset(name: str) -> RunConfig:

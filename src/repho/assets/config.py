@@ -99,8 +99,9 @@ class SceneConfig:
     """How a HOISequence becomes a MuJoCo scene (humanoid + object + ground), Table S.1 included."""
 
     timestep: float = 1.0 / 60.0
-    """Table S.1 "Sim dt" = 1/60 s (MuJoCo ``<option timestep>``). The control step (1/30 s) is
-    ``SimConfig`` substeps x timestep in :mod:`repho.sim`."""
+    """MuJoCo ``<option timestep>``, seconds. Table S.1 "Sim dt" = 1/60 s with 2 substeps, i.e.
+    PhysX steps at 1/120 s (:meth:`paper`); the default 1/60 s is the ``cpu`` preset's (:meth:`cpu`).
+    The control step (1/30 s) is ``SimConfig`` substeps x timestep in :mod:`repho.sim`."""
     integrator: str = "implicitfast"
     """MuJoCo integrator. ``implicitfast`` integrates actuator damping (kv) implicitly; with
     ``Euler`` the light finger and wrist bodies blow up within a few steps at dt = 1/60."""
@@ -162,3 +163,17 @@ class SceneConfig:
     max_contact_sensor: bool = True
     """Add a ``contact`` sensor (reduce = maxforce) over the humanoid subtree: the largest contact
     force on any human body."""
+
+    @classmethod
+    def paper(cls) -> SceneConfig:
+        """Table S.1 as PhysX ran it: each 1/60 s sim step split into 2 substeps, i.e. a 1/120 s
+        physics step (with :meth:`repho.sim.config.SimConfig.paper`'s 4 steps per control step)."""
+        return cls(timestep=1.0 / 120.0)
+
+    @classmethod
+    def cpu(cls) -> SceneConfig:
+        """A 1/60 s physics step: half the physics cost of :meth:`paper` for the same control rate.
+        Measured cost: the PD replay (no policy) of OMOMO_retarget sub8_largebox_000 /
+        sub2_largetable_000 / sub2_woodchair_000 stays upright 26 / 20 / 24 frames at 1/60 s and
+        39 / 42 / 36 at 1/120 s (the built-in example 25 vs 24)."""
+        return cls()

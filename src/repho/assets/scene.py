@@ -4,9 +4,9 @@ Table S.1 (IsaacGym / PhysX values) row by row, and what each becomes here:
 
 | Table S.1 row | value | MuJoCo |
 |---|---|---|
-| Sim dt | 1/60 s | ``<option timestep>`` = ``cfg.timestep`` |
-| Control dt | 1/30 s | 2 physics steps per control step: ``SimConfig`` substeps in ``repho.sim`` (timestep x 2) |
-| Number of substeps | 2 | read as the same 2 steps per control step. Note: in IsaacGym, substeps split each 1/60 s sim step, so PhysX really steps at 1/120 s, 4 times per control step; repho steps MuJoCo at 1/60 s, 2 times (half the cost, stable with implicitfast). To match PhysX's step size set ``timestep`` = 1/120 and SimConfig substeps = 4 (the contact time constants follow the timestep) |
+| Sim dt | 1/60 s | ``<option timestep>`` = ``cfg.timestep`` (see the next two rows) |
+| Control dt | 1/30 s | ``SimConfig.substeps`` physics steps of ``cfg.timestep`` per control step |
+| Number of substeps | 2 | IsaacGym splits each 1/60 s sim step into 2 substeps, so PhysX steps at 1/120 s, 4 times per control step. The ``paper`` preset does exactly that (``SceneConfig.paper``: timestep 1/120, ``SimConfig.paper``: 4 substeps); the ``cpu`` preset steps MuJoCo at 1/60 s, 2 times (half the cost, stable with implicitfast; PD replays of OMOMO clips stay upright about half as long, ``SceneConfig.cpu``). The contact time constants follow the timestep |
 | Number of envs | 1024 | not a scene value: ``SimConfig`` / presets |
 | Number of pos iterations | 4 | ``<option iterations>`` = 4 (Newton solver iterations) |
 | Number of vel iterations | 0 | nothing to map: MuJoCo's solver has no separate velocity pass |

@@ -13,13 +13,24 @@ class SimConfig:
     """Which :class:`repho.sim.backend.SimBackend` :func:`repho.sim.factory.make_backend` builds;
     ``mujoco_cpu`` (native MuJoCo on CPU threads) is the one implemented."""
     substeps: int = 2
-    """Table S.1 "Number of substeps" = 2: physics steps (of the scene's timestep, Table S.1 "Sim
-    dt" = 1/60 s) per control step, so one control step is Table S.1 "Control dt" = 1/30 s."""
+    """Physics steps (of the scene's timestep) per control step; substeps x timestep must be Table
+    S.1 "Control dt" = 1/30 s: 2 x 1/60 s (``cpu``, the default) or 4 x 1/120 s (``paper``: PhysX's
+    real step, Table S.1 "Sim dt" 1/60 s split into "Number of substeps" 2)."""
     num_threads: int = 0
     """Worker threads of the batch (one per core is fastest); 0 = all CPU cores."""
     max_abs_qvel: float = 1000.0
     """An env whose |qvel| entry exceeds this (m/s or rad/s) counts as exploded (``finite`` False).
     A person's joints stay below ~50 rad/s; the margin keeps hard impacts from being flagged."""
+
+    @classmethod
+    def paper(cls) -> SimConfig:
+        """4 physics steps of 1/120 s per 1/30 s control step (with ``SceneConfig.paper``)."""
+        return cls(substeps=4)
+
+    @classmethod
+    def cpu(cls) -> SimConfig:
+        """2 physics steps of 1/60 s per control step (with ``SceneConfig.cpu``)."""
+        return cls()
 
 
 @dataclass(frozen=True)
