@@ -1,4 +1,4 @@
-"""``repho evaluate``, ``repho benchmark`` and ``repho batch``."""
+"""``repho evaluate``, ``repho benchmark``, ``repho batch`` and ``repho curves``."""
 
 from __future__ import annotations
 
@@ -39,7 +39,34 @@ def _progress(job, payload) -> None:
 
 
 def register(app: typer.Typer) -> None:
-    """Add ``evaluate``, ``benchmark`` and ``batch`` to the app."""
+    """Add ``evaluate``, ``benchmark``, ``batch`` and ``curves`` to the app."""
+
+    @app.command("curves", context_settings=EXTRA)
+    def curves_cmd(
+        ctx: typer.Context,
+        runs: list[Path] = typer.Argument(..., metavar="RUN...", help="Run folders of repho train / recover."),
+        out: Path = typer.Option(None, "--out", help="Write the curves as a PNG here."),
+        as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    ) -> None:
+        """Learning curves: mean episode length and reward per epoch (start, end, max, growth)."""
+        from repho.eval.curves import read_run_curves, run_summary
+
+        folders = _paths(runs, ctx.args)
+        summaries = [run_summary(f) for f in folders]
+        if out is not None:
+            from repho.eval.plots import plot_learning_curves
+
+            plot_learning_curves({f.name: read_run_curves(f) for f in folders}, out)
+        lines = []
+        for s in summaries:
+            lines.append(str(s["run"]))
+            for tag, v in s.items():
+                if isinstance(v, dict):
+                    lines.append(f"  {tag}: {v['start']:.3f} -> {v['end']:.3f} (x{v['growth']:.2f}, max "
+                                 f"{v['max']:.3f}) over {v['epochs']} epochs, {v['minutes']:.1f} min")
+            if "fraction_tracked_from_frame_0" in s:
+                lines.append(f"  tracked from frame 0: {100 * s['fraction_tracked_from_frame_0']:.1f} % of frames")
+        emit({"runs": summaries}, as_json, lines)
 
     @app.command("evaluate")
     def evaluate_cmd(

@@ -3,6 +3,7 @@
 - :func:`plot_method_bars`: per-method bars of SR-B / SR-F and of the main errors.
 - :func:`plot_error_curves`: per-frame error curves of one clip, one line per method.
 - :func:`plot_contact_timelines`: per hand, reference contact labels vs each method's contact.
+- :func:`plot_learning_curves`: episode length and reward over wall minutes, one line per run / policy.
 """
 
 from __future__ import annotations
@@ -105,3 +106,43 @@ def plot_contact_timelines(curves: dict[str, dict[str, np.ndarray]], fps: float,
     path = _save(fig, path)
     plt.close(fig)
     return path
+
+
+def plot_learning_curves(runs: dict[str, dict], path: Path, smooth: int = 10) -> Path:
+    """``runs``: label -> ``{tag: Curve}`` (:func:`repho.eval.curves.read_run_curves`). Two panels,
+    mean episode length and mean reward against wall minutes; a running mean over ``smooth`` epochs
+    (drawn solid) over the raw values (faint)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8))
+    for ax, (tag, label) in zip(axes, (("episode/length", "mean episode length (frames)"),
+                                        ("reward/mean", "mean reward per step"))):
+        for i, (name, curves) in enumerate(runs.items()):
+            for key, curve in curves.items():
+                if not key.endswith(tag):
+                    continue
+                policy = key[: -len(tag)].rstrip("/")
+                line = f"{name} {policy}".strip()
+                colour = f"C{i}"
+                style = "--" if policy == "backward" else "-"
+                ax.plot(curve.minutes, curve.values, color=colour, alpha=0.2, lw=0.8)
+                ax.plot(curve.minutes, _running_mean(curve.values, smooth), color=colour, ls=style, label=line)
+        ax.set_xlabel("wall minutes")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def _running_mean(v: np.ndarray, k: int) -> np.ndarray:
+    """Mean of the last ``k`` finite values at each index (the first ones average what exists)."""
+    v = np.asarray(v, dtype=np.float64)
+    out = np.full_like(v, np.nan)
+    for i in range(v.size):
+        window = v[max(0, i - k + 1): i + 1]
+        finite = window[np.isfinite(window)]
+        if finite.size:
+            out[i] = finite.mean()
+    return out
