@@ -32,3 +32,32 @@ def test_repho_train_stops_at_the_time_budget(tmp_path):
     assert main(["train", str(seq), "--out", str(run), "--epochs", "10000", "--budget-minutes", "0.02", *TINY]) == 0
     result = json.loads((run / "result.json").read_text())
     assert 1 <= result["epochs"] < 10000
+
+
+def test_sigterm_saves_a_checkpoint_that_resume_continues(tmp_path):
+    # what a cluster scheduler does before it stops a job: SIGTERM, handled as Ctrl-C
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    seq = tmp_path / "example.npz"
+    assert main(["example", "--out", str(seq)]) == 0
+    run = tmp_path / "run"
+    cmd = [sys.executable, "-m", "repho.cli.main", "train", str(seq), "--out", str(run), "--epochs", "100000", *TINY]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "OMP_NUM_THREADS": "1"})
+    deadline = time.monotonic() + 240
+    while not (run / "checkpoints" / "epoch_00002.pt").is_file():
+        assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.poll() is not None else "timeout"
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=120) == 130
+    assert "interrupted" in proc.stderr.read()
+    from repho.rl.checkpoint import load_checkpoint
+
+    saved = load_checkpoint(run / "checkpoints" / "last.pt", restore_rng=False)["extra"]["epoch"]
+    assert saved >= 2
+    assert main(["train", str(seq), "--out", str(run), "--resume", "--epochs", str(saved + 1)]) == 0
+    assert json.loads((run / "result.json").read_text())["epochs"] == saved + 1

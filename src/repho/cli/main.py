@@ -1,13 +1,16 @@
 """The ``repho`` command: one sub-command per module under :mod:`repho.cli`.
 
 User errors (:class:`repho.errors.RephoError`) are printed as one line ``repho: error: ...`` with
-exit status 2; Ctrl-C exits with 130. Each ``commands_*`` module exposes ``register(app)``.
+exit status 2; Ctrl-C exits with 130. SIGTERM (what SLURM and other schedulers send before they
+stop a job) is handled as Ctrl-C, so ``repho train`` / ``repho recover`` save a checkpoint that
+``--resume`` continues. Each ``commands_*`` module exposes ``register(app)``.
 """
 
 from __future__ import annotations
 
 import importlib
 import os
+import signal
 import sys
 
 import typer
@@ -56,8 +59,14 @@ def main(argv: list[str] | None = None) -> int:
     for key, value in RUNTIME_ENV_DEFAULTS.items():
         os.environ.setdefault(key, value)
     app = build_app()
+    previous_term = _sigterm_as_ctrl_c()
     try:
-        app(args=argv, standalone_mode=False)
+        status = app(args=argv, standalone_mode=False)
+        # typer >= 0.16 turns Ctrl-C into Exit(130) and, outside standalone mode, returns the code
+        if status == 130:
+            print("repho: interrupted", file=sys.stderr)
+        if isinstance(status, int) and status != 0:
+            return status
     except RephoError as exc:
         print(f"repho: error: {exc}".replace("\n", " "), file=sys.stderr)
         return 2
@@ -75,7 +84,19 @@ def main(argv: list[str] | None = None) -> int:
         if isinstance(exc, click.exceptions.Abort):
             return 130
         raise
+    finally:
+        if previous_term is not None:
+            signal.signal(signal.SIGTERM, previous_term)
     return 0
+
+
+def _sigterm_as_ctrl_c():
+    """Make SIGTERM raise KeyboardInterrupt (as Ctrl-C does); returns the previous handler, or
+    None when signals cannot be set here (not the main thread)."""
+    try:
+        return signal.signal(signal.SIGTERM, signal.default_int_handler)
+    except ValueError:
+        return None
 
 
 if __name__ == "__main__":

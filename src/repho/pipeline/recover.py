@@ -259,7 +259,7 @@ def _out_of_budget(t_start: float, budget_s: float, epoch_s: list[float]) -> boo
 
 
 class _StopFlag:
-    """First Ctrl-C: finish the epoch, checkpoint, write the outputs; second Ctrl-C: abort."""
+    """First Ctrl-C (or SIGTERM): finish the epoch, checkpoint, write the outputs; second: abort."""
 
     def __init__(self) -> None:
         self.requested = False
@@ -272,16 +272,19 @@ class _StopFlag:
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[_StopFlag]:
-        """SIGINT goes to :meth:`_handler` inside the block (not in a non-main thread, e.g. Ray)."""
-        try:
-            previous = signal.signal(signal.SIGINT, self._handler)
-        except ValueError:
-            previous = None
+        """SIGINT and SIGTERM (a cluster scheduler's preemption notice) go to :meth:`_handler`
+        inside the block (not in a non-main thread, e.g. Ray)."""
+        previous = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                previous[sig] = signal.signal(sig, self._handler)
+            except ValueError:
+                break
         try:
             yield self
         finally:
-            if previous is not None:
-                signal.signal(signal.SIGINT, previous)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
 
 def _seed(seed: int) -> None:
