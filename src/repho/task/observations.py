@@ -155,11 +155,11 @@ def _rotate_mat(h: torch.Tensor, r: torch.Tensor) -> torch.Tensor:
     return torch.matmul(h[:, None], flat).reshape(r.shape)
 
 
-def current_features(s: PhysState, cfg: ObservationConfig) -> torch.Tensor:
-    """(E, 1153) current-state block (table in the module docstring)."""
+def current_features(s: PhysState, cfg: ObservationConfig, h: torch.Tensor | None = None) -> torch.Tensor:
+    """(E, 1153) current-state block (table in the module docstring); ``h`` = H (computed when None)."""
     e = s.body_pos.shape[0]
     root = s.body_pos[:, 0]
-    h = heading_matrix_inv(s.body_rot[:, 0])
+    h = heading_matrix_inv(s.body_rot[:, 0]) if h is None else h
     parts = [
         root[:, 2:3],
         _rotate(h, s.body_pos[:, 1:] - root[:, None]),
@@ -178,10 +178,11 @@ def current_features(s: PhysState, cfg: ObservationConfig) -> torch.Tensor:
     return torch.cat([p.reshape(e, -1) for p in parts], dim=-1)
 
 
-def future_features(s: PhysState, ref: RefFrames) -> torch.Tensor:
-    """(E, 687) one future-reference block: differences of the reference frame to the current state."""
+def future_features(s: PhysState, ref: RefFrames, h: torch.Tensor | None = None) -> torch.Tensor:
+    """(E, 687) one future-reference block: differences of the reference frame to the current state
+    (``h`` = H, computed when None)."""
     e = s.body_pos.shape[0]
-    h = heading_matrix_inv(s.body_rot[:, 0])
+    h = heading_matrix_inv(s.body_rot[:, 0]) if h is None else h
     parts = [
         _rotate(h, ref.body_pos - s.body_pos),
         _six_d(s.body_rot.transpose(-1, -2) @ ref.body_rot[..., :2]),
@@ -197,7 +198,8 @@ def future_features(s: PhysState, ref: RefFrames) -> torch.Tensor:
 
 def observe(s: PhysState, futures: list[RefFrames], cfg: ObservationConfig) -> torch.Tensor:
     """(E, observation_dim(cfg)): current block then one block per ``cfg.future_offsets`` entry."""
-    return torch.cat([current_features(s, cfg)] + [future_features(s, f) for f in futures], dim=-1)
+    h = heading_matrix_inv(s.body_rot[:, 0])
+    return torch.cat([current_features(s, cfg, h)] + [future_features(s, f, h) for f in futures], dim=-1)
 
 
 def phys_state_from_frame(frame, field: DistanceField) -> PhysState:
