@@ -1,8 +1,14 @@
 """``repho train`` end to end on the built-in example (tiny run): run folder, result files, resume."""
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 from repho.cli.main import main
+from repho.rl.checkpoint import load_checkpoint
 
 TINY = ["--set", "rl.num_envs=2", "--set", "rl.horizon=4", "--set", "rl.minibatch_size=8", "--set", "rl.mini_epochs=1",
         "--set", "rl.actor_hidden=[32]", "--set", "rl.critic_hidden=[32]", "--set", "rl.checkpoint_every=1"]
@@ -36,12 +42,6 @@ def test_repho_train_stops_at_the_time_budget(tmp_path):
 
 def test_sigterm_saves_a_checkpoint_that_resume_continues(tmp_path):
     # what a cluster scheduler does before it stops a job: SIGTERM, handled as Ctrl-C
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-
     seq = tmp_path / "example.npz"
     assert main(["example", "--out", str(seq)]) == 0
     run = tmp_path / "run"
@@ -55,8 +55,6 @@ def test_sigterm_saves_a_checkpoint_that_resume_continues(tmp_path):
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=120) == 130
     assert "interrupted" in proc.stderr.read()
-    from repho.rl.checkpoint import load_checkpoint
-
     saved = load_checkpoint(run / "checkpoints" / "last.pt", restore_rng=False)["extra"]["epoch"]
     assert saved >= 2
     assert main(["train", str(seq), "--out", str(run), "--resume", "--epochs", str(saved + 1)]) == 0

@@ -62,8 +62,8 @@ def register(app: typer.Typer) -> None:
             cfg = resolve(preset, values)
             folder = run_folder.create(out, cfg, input_path)
         problem = build_problem(input_path, fmt, cfg)
-        with _ProgressBar(cfg.rl.max_epochs, None if budget_minutes is None else 60.0 * budget_minutes) as show:
-            budget_s = None if budget_minutes is None else 60.0 * budget_minutes
+        budget_s = None if budget_minutes is None else 60.0 * budget_minutes
+        with _ProgressBar(cfg.rl.max_epochs, budget_s) as show:
             result = train(problem, folder, cfg, resume=resume, init=init, on_progress=show, budget_s=budget_s)
         emit({"run": str(folder.root), **result}, as_json,
              [f"run: {folder.root}", f"epochs: {result['epochs']}",
