@@ -1,5 +1,6 @@
 """Checkpoint save -> resume gives exactly the same next update as an uninterrupted run (CPU, fixed seed)."""
 
+import dataclasses
 import random
 
 import numpy as np
@@ -18,10 +19,11 @@ CFG = PPOConfig(num_envs=8, horizon=8, minibatch_size=32, mini_epochs=2, actor_h
                 max_episode_length=20, learn_std=True, seed=11)
 
 
-def _build():
-    env = ToyTrackingEnv(CFG.num_envs)
-    agent = PPOAgent(env.obs_dim, env.action_dim, CFG)
-    return agent, Runner(env, agent, UniformStartSampler(env.reference_states(), 0, env.num_frames - 2), CFG)
+def _build(precision="float32"):
+    cfg = dataclasses.replace(CFG, precision=precision)
+    env = ToyTrackingEnv(cfg.num_envs)
+    agent = PPOAgent(env.obs_dim, env.action_dim, cfg)
+    return agent, Runner(env, agent, UniformStartSampler(env.reference_states(), 0, env.num_frames - 2), cfg)
 
 
 def _seed():
@@ -34,9 +36,10 @@ def _params(agent):
     return torch.cat([p.detach().flatten() for p in [*agent.actor.parameters(), *agent.critic.parameters()]])
 
 
-def test_resume_gives_the_same_next_update(tmp_path):
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_resume_gives_the_same_next_update(tmp_path, precision):
     _seed()
-    agent_a, runner_a = _build()
+    agent_a, runner_a = _build(precision)
     runner_a.start()
     for _ in range(3):
         runner_a.train_epoch()
@@ -44,7 +47,7 @@ def test_resume_gives_the_same_next_update(tmp_path):
     expected_norm = agent_a.normalizer.mean.clone()
 
     _seed()
-    agent_b, runner_b = _build()
+    agent_b, runner_b = _build(precision)
     runner_b.start()
     for _ in range(2):
         runner_b.train_epoch()
@@ -53,7 +56,7 @@ def test_resume_gives_the_same_next_update(tmp_path):
     del agent_b, runner_b
     torch.manual_seed(999)  # a fresh process would have other RNG states
 
-    agent_c, runner_c = _build()
+    agent_c, runner_c = _build(precision)
     payload = load_checkpoint(path)
     agent_c.load_state_dict(payload["agents"]["policy"])
     runner_c.load_state_dict(payload["runners"]["policy"])

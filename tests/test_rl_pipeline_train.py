@@ -13,6 +13,7 @@ from repho.pipeline.problem import TrainingProblem
 from repho.pipeline.train import train
 from repho.presets import resolve
 from repho.rl.checkpoint import load_checkpoint
+from repho.rl.precision import native_bf16
 
 OVERRIDES = {"rl.num_envs": 8, "rl.horizon": 8, "rl.minibatch_size": 32, "rl.mini_epochs": 1, "rl.max_epochs": 4,
              "rl.checkpoint_every": 2, "rl.actor_hidden": [16], "rl.critic_hidden": [16], "rl.seed": 4}
@@ -34,6 +35,8 @@ def test_run_folder_checkpoints_and_result(tmp_path):
     result = train(_problem(), folder, cfg)
     assert result["epochs"] == 4
     assert 0.0 <= result["fraction_tracked_from_frame_0"] <= 1.0
+    # the cpu preset's rl.precision=auto, resolved on this machine
+    assert result["network_precision"] == ("bfloat16" if native_bf16(torch.device("cpu")) else "float32")
     for p in (folder.config_path, folder.meta_path, folder.result_path, folder.last_checkpoint,
               folder.epoch_checkpoint(2), folder.epoch_checkpoint(4)):
         assert p.is_file(), p

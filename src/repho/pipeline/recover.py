@@ -137,6 +137,7 @@ def recover(
         "adaptive_mode": {direction_name(d): lr.sampler.adaptive for d, lr in trainer.learners.items()},
         "outputs": {k: str(v) for k, v in outputs.items()},
         "wall_s": time.monotonic() - t_start,
+        "network_precision": trainer.agents[1].precision,
     }
     write_result(folder, summary)
     writer.close()

@@ -103,6 +103,7 @@ def train(
         "epochs": runner.epoch,
         "from_frame_0": dataclasses.asdict(tracked),
         "fraction_tracked_from_frame_0": tracked.fraction_tracked,
+        "network_precision": agent.precision,
     }
     writer.add_scalar("eval/fraction_tracked_from_frame_0", tracked.fraction_tracked, runner.epoch)
     writer.close()

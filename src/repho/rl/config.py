@@ -19,6 +19,9 @@ from repho.errors import RephoError
 
 
 LrSchedule = Literal["constant", "adaptive"]
+Precision = Literal["float32", "bfloat16", "auto"]
+PRECISIONS: tuple[str, ...] = ("float32", "bfloat16", "auto")
+"""The values ``PPOConfig.precision`` accepts (resolved by :func:`repho.rl.precision.use_bf16`)."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,11 @@ class PPOConfig:
     """Factor on the initial weights and bias of the actor's last layer. 1 = PyTorch's default init
     (rl_games ``mu_init: default``, InterMimic); a small value starts the policy mean near 0, which
     with relative actions means "play the reference" (brax / SB3 use 0.01 for the same reason)."""
+    precision: Precision = "float32"
+    """Matmul precision of the actor's and critic's hidden layers: ``float32`` (InterMimic's
+    rl_games ``mixed_precision: False``), ``bfloat16`` (autocast; output layers, log-probabilities,
+    losses and optimiser stay float32; :mod:`repho.rl.precision`) or ``auto`` (bfloat16 where the
+    device has it in hardware, else float32). The resolved value is in ``result.json``."""
     checkpoint_every: int = 100
     """Epochs between periodic checkpoints (InterMimic ``save_frequency: 100``)."""
     seed: int = 0
@@ -104,6 +112,8 @@ class PPOConfig:
             raise RephoError(f"config: rl.lr_schedule: unknown {self.lr_schedule!r} (constant, adaptive)")
         if not 0 < self.lr_bounds[0] <= self.lr_bounds[1]:
             raise RephoError(f"config: rl.lr_bounds: need 0 < low <= high, got {self.lr_bounds}")
+        if self.precision not in PRECISIONS:
+            raise RephoError(f"config: rl.precision: unknown {self.precision!r} ({', '.join(PRECISIONS)})")
         if self.activation not in ("relu", "elu", "tanh"):
             raise RephoError(f"config: rl.activation: unknown {self.activation!r} (relu, elu, tanh)")
 
@@ -138,4 +148,8 @@ class PPOConfig:
             # start as "play the reference" (relative actions): mean reward 0.27 instead of 0.22 at
             # epoch 1 on the built-in example.
             actor_output_gain=0.01,
+            # bfloat16 hidden layers where the CPU has AMX / AVX512-BF16 (repho.rl.precision): on
+            # the 2-core machine (AMX) an Adam step 45 -> 25 ms, 28 % more epochs per minute on sub8
+            # with the same learning per epoch (docs/learning.md); float32 elsewhere.
+            precision="auto",
         )

@@ -18,6 +18,7 @@ from repho.rl.gae import compute_gae
 from repho.rl.losses import adapted_lr, bounds_loss, clipped_surrogate_loss, gaussian_kl, value_loss
 from repho.rl.networks import Critic, GaussianActor
 from repho.rl.normalizer import RunningNormalizer
+from repho.rl.precision import use_bf16
 from repho.rl.storage import RolloutStorage
 
 
@@ -28,11 +29,14 @@ class PPOAgent:
         self.cfg = cfg
         self.obs_dim, self.action_dim = obs_dim, action_dim
         self.device = torch.device(cfg.device)
+        bf16 = use_bf16(cfg.precision, self.device)
+        self.precision = "bfloat16" if bf16 else "float32"
+        """The networks' hidden-layer precision actually used (``cfg.precision`` resolved on this device)."""
         self.actor = GaussianActor(
             obs_dim, action_dim, cfg.actor_hidden, cfg.activation, cfg.init_log_std, cfg.learn_std,
-            cfg.actor_output_gain,
+            cfg.actor_output_gain, bf16,
         ).to(self.device)
-        self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation).to(self.device)
+        self.critic = Critic(obs_dim, cfg.critic_hidden, cfg.activation, bf16).to(self.device)
         self.normalizer = RunningNormalizer(obs_dim, clip=cfg.obs_clip).to(self.device)
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, foreach=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=cfg.critic_lr, foreach=True)
