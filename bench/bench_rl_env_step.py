@@ -7,7 +7,9 @@ the same reference states, holding PD targets (``repho.sim.benchmark``), in phys
 is full physics steps/s over raw physics steps/s (target >= 0.8). It also reports the share of
 wall time spent in the PPO update for a full epoch of the ``cpu`` preset.
 
-Usage: ``PYTHONPATH=src python bench/bench_rl_env_step.py [--envs 256] [--steps 8] [--repeats 2]``.
+Usage: ``PYTHONPATH=src python bench/bench_rl_env_step.py [--envs 256] [--steps 8] [--repeats 2]
+[--set KEY=VALUE ...]`` (overrides of the ``cpu`` preset, as ``repho train --set``; e.g.
+``--set rl.precision=float32``).
 Timings keep each kind's best repeat (the machine may be shared); the ratio is also given in
 process CPU time (all threads), which other processes on a loaded machine disturb less. Prints one
 JSON object.
@@ -25,7 +27,7 @@ import torch
 
 from repho.assets.scene import build_scene
 from repho.data.example import generate_example
-from repho.presets import resolve
+from repho.presets import parse_overrides, resolve
 from repho.rl.ppo import PPOAgent
 from repho.rl.runner import Runner
 from repho.rl.samplers import UniformStartSampler
@@ -40,11 +42,12 @@ def main() -> None:
     parser.add_argument("--envs", type=int, default=256)
     parser.add_argument("--steps", type=int, default=8, help="control steps per timed collect (the horizon)")
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--set", dest="overrides", action="append", default=[], help="KEY=VALUE preset override")
     args = parser.parse_args()
 
     torch.manual_seed(0)
     seq = generate_example()
-    base = resolve("cpu")
+    base = resolve("cpu", parse_overrides(args.overrides))
     scene = build_scene(seq, base.scene)
     reference = build_reference(seq, scene, base.task)
     t = reference.num_frames
@@ -82,7 +85,8 @@ def main() -> None:
     stats = runner_cpu.train_epoch()
 
     print(json.dumps({
-        "envs": e, "obs_dim": env.obs_dim, "threads": torch.get_num_threads(),
+        "envs": e, "obs_dim": env.obs_dim, "threads": torch.get_num_threads(), "overrides": args.overrides,
+        "network_precision": agent.precision,
         "raw_physics_steps_per_s": raw_physics,
         "full_control_steps_per_s": full_physics / base.sim.substeps,
         "full_physics_steps_per_s": full_physics,
