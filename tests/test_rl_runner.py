@@ -71,3 +71,24 @@ def test_done_envs_restart_where_the_sampler_says():
     runner.collect()
     assert len(calls) > 1  # the initial reset plus resets of done envs
     assert (runner.start_frame == 5).all()
+
+
+def test_values_of_the_horizon_equal_a_per_step_pass():
+    """The critic runs once over the collected horizon: the values, the bootstrap of truncated steps
+    (the pre-reset successor) and the last step's successor equal per-step critic passes."""
+    records = []
+    cfg = _small_cfg(init_log_std=-6.0, normalize_observations=False)
+    env, agent, runner = _runner(cfg, hooks=[records.append])
+    runner.start()
+    st = runner.collect()
+    for t in range(cfg.horizon):
+        torch.testing.assert_close(st.values[t], agent.critic(st.obs[t]).detach())
+    trunc = st.done & ~st.terminated
+    assert bool(trunc.any())
+    for t, e in torch.nonzero(trunc).tolist():
+        successor = records[t].out.obs[e : e + 1]
+        torch.testing.assert_close(st.next_values[t, e], agent.critic(successor).detach()[0])
+    for t, e in torch.nonzero(~st.done[:-1]).tolist():
+        assert float(st.next_values[t, e]) == float(st.values[t + 1, e])
+    going = ~st.done[-1]
+    torch.testing.assert_close(st.next_values[-1][going], agent.critic(runner.obs).detach()[going])

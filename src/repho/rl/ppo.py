@@ -21,6 +21,9 @@ from repho.rl.normalizer import RunningNormalizer
 from repho.rl.precision import use_bf16
 from repho.rl.storage import RolloutStorage
 
+VALUE_CHUNK = 8192
+"""Rows per critic pass in :meth:`PPOAgent.value` (a paper horizon is 32 x 1024 = 32768 rows)."""
+
 
 class PPOAgent:
     """Actor and critic with separate Adam optimisers (Table S.3: actor lr 2e-5, critic lr 1e-4)."""
@@ -66,8 +69,11 @@ class PPOAgent:
 
     @torch.no_grad()
     def value(self, obs_norm: torch.Tensor) -> torch.Tensor:
-        """``(N,)`` critic values."""
-        return self.critic(obs_norm)
+        """``(N,)`` critic values (in chunks of :data:`VALUE_CHUNK` rows, to bound the activations
+        of a whole horizon)."""
+        if obs_norm.shape[0] <= VALUE_CHUNK:
+            return self.critic(obs_norm)
+        return torch.cat([self.critic(chunk) for chunk in obs_norm.split(VALUE_CHUNK)])
 
     def compute_returns(self, storage: RolloutStorage) -> None:
         """Fill ``storage.advantages`` and ``storage.returns`` with GAE (terminated vs truncated)."""

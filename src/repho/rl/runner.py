@@ -128,21 +128,20 @@ class Runner:
         t0 = time.perf_counter()
         cfg, agent, st = self.cfg, self.agent, self.storage
         tally = _CollectTally()
-        bootstrap = torch.zeros_like(st.values)
         truncated_mask = torch.zeros_like(st.done)
+        successors: list[torch.Tensor] = []  # normalised true successors of truncated steps, (t, env) order
         obs = self.obs
         st.log_std.copy_(agent.actor.log_std.detach())
         for t in range(cfg.horizon):
             obs_n = agent.normalize(obs, update=True)
             actions, log_prob, mean = agent.act(obs_n)
-            values = agent.value(obs_n)
             out = self.env.step(actions)
             self.episode_step += 1
             time_limit = torch.as_tensor(self.episode_step >= cfg.max_episode_length, device=out.done.device)
             terminated = out.terminated.bool()
             truncated = (out.truncated.bool() | time_limit) & ~terminated
             done = terminated | truncated
-            st.add(t, obs_n, actions, log_prob, values, out.reward, terminated, done, mean)
+            st.add(t, obs_n, actions, log_prob, out.reward, terminated, done, mean)
             self.frame[:] = _to_numpy(out.info["frame"])
             self.state = _to_numpy(out.info["state"]).astype(np.float64, copy=True)
             done_np = _to_numpy(done).astype(bool)
@@ -154,7 +153,7 @@ class Runner:
             next_obs = out.obs
             if bool(truncated.any()):
                 # bootstrap on truncation: V of the true successor, observed before the reset
-                bootstrap[t, truncated] = agent.value(agent.normalize(next_obs[truncated], update=False))
+                successors.append(agent.normalize(next_obs[truncated], update=False))
                 truncated_mask[t] = truncated
             if done_np.any():
                 ids = np.flatnonzero(done_np)
@@ -163,10 +162,14 @@ class Runner:
                 next_obs = self.obs
             self.obs = next_obs
             obs = next_obs
-        last_values = agent.value(agent.normalize(obs, update=False))
+        # the critic does not change while collecting, so one batched pass over the horizon gives
+        # the values a per-step pass would (and keeps it out of the env loop)
+        h, e = cfg.horizon, self.env.num_envs
+        st.values.copy_(agent.value(st.obs.reshape(h * e, -1)).reshape(h, e))
         st.next_values[:-1] = st.values[1:]
-        st.next_values[-1] = last_values
-        st.next_values[truncated_mask] = bootstrap[truncated_mask]
+        st.next_values[-1] = agent.value(agent.normalize(obs, update=False))
+        if successors:
+            st.next_values[truncated_mask] = agent.value(torch.cat(successors))
         self._tally = tally
         self._collect_s = time.perf_counter() - t0
         return st

@@ -47,15 +47,15 @@ class RolloutStorage:
         self.returns = torch.zeros(shape, device=device)
 
     def add(
-        self, t: int, obs: torch.Tensor, actions: torch.Tensor, log_prob: torch.Tensor, values: torch.Tensor,
+        self, t: int, obs: torch.Tensor, actions: torch.Tensor, log_prob: torch.Tensor,
         rewards: torch.Tensor, terminated: torch.Tensor, done: torch.Tensor, mean: torch.Tensor,
     ) -> None:
-        """Write step ``t``: all arguments are ``(E, ...)``."""
+        """Write step ``t``: all arguments are ``(E, ...)``. The critic values (:attr:`values`,
+        :attr:`next_values`) are filled for the whole horizon once it is collected."""
         self.obs[t] = obs
         self.actions[t] = actions
         self.log_prob[t] = log_prob
         self.mean[t] = mean
-        self.values[t] = values
         self.rewards[t] = rewards
         self.terminated[t] = terminated
         self.done[t] = done
