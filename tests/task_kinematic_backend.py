@@ -6,6 +6,7 @@ index by ``step``), so an env on it tracks perfectly. It tests the env's wiring 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -77,7 +78,7 @@ class KinematicBackend:
         self.hand_force = torch.zeros((num_envs, 2))
         self.last_targets = None
 
-    def set_state(self, env_ids, states):
+    def set_state(self, env_ids, states, contact_forces=True):
         self.state[np.asarray(env_ids)] = states
 
     def get_state(self, env_ids=None):
@@ -87,7 +88,11 @@ class KinematicBackend:
         self.last_targets = targets
         self.state[:, 0] = self.state[:, 0] + self.state[:, 1]
 
-    def frame(self) -> Frame:
+    def frame(self, env_ids=None) -> Frame:
+        if env_ids is not None:
+            full = self.frame()
+            idx = torch.as_tensor(np.asarray(env_ids, dtype=np.int64))
+            return Frame(**{f.name: getattr(full, f.name)[idx] for f in dataclasses.fields(full)})
         ref = self.reference
         raw = torch.as_tensor(self.state[:, 0])
         finite = torch.isfinite(raw)

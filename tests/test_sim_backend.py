@@ -145,3 +145,36 @@ def test_factory_builds_the_configured_backend():
     assert isinstance(backend, MujocoCPUBackend) and backend.num_envs == 2
     with pytest.raises(RephoError, match="unknown backend"):
         make_backend(example_scene(), 2, SimConfig(backend="nope"))
+
+
+def test_reset_without_contact_forces_reads_zero_forces_and_steps_the_same():
+    """set_state(contact_forces=False) skips the contact solve: same positions and velocities, zero
+    contact forces until the env's next step, and the step itself is unchanged (bit-exact)."""
+    full, ref, frames = _setup()
+    lean = MujocoCPUBackend(example_scene(), full.num_envs, SimConfig(num_threads=2))
+    ids = np.arange(full.num_envs)
+    lean.set_state(ids, ref.states[frames], contact_forces=False)
+    a, b = full.frame(), lean.frame()
+    for name in ("body_pos", "body_quat", "body_linvel", "body_angvel", "object_pos", "hinge_pos", "hinge_vel"):
+        torch.testing.assert_close(getattr(b, name), getattr(a, name), rtol=0, atol=0, msg=name)
+    assert float(a.max_contact_force.max()) > 0  # standing: the feet press on the ground
+    assert float(b.max_contact_force.abs().max()) == 0.0 and float(b.hand_force.abs().max()) == 0.0
+    # one env reset lean among stepped ones: only its forces read zero
+    full.step(_targets(ref, frames, 1))
+    lean.step(_targets(ref, frames, 1))
+    np.testing.assert_array_equal(lean.get_state(), full.get_state())
+    torch.testing.assert_close(lean.frame().hand_force, full.frame().hand_force, rtol=0, atol=0)
+    lean.set_state(np.array([2]), ref.states[frames[2:3]], contact_forces=False)
+    f = lean.frame()
+    assert float(f.max_contact_force[2]) == 0.0
+    torch.testing.assert_close(f.max_contact_force[[0, 1, 3]], full.frame().max_contact_force[[0, 1, 3]], rtol=0, atol=0)
+
+
+def test_frame_of_some_envs_equals_rows_of_the_full_frame():
+    backend, ref, frames = _setup()
+    backend.step(_targets(ref, frames, 1))
+    ids = np.array([3, 1])
+    part, whole = backend.frame(ids), backend.frame()
+    for name in SimFrame.__dataclass_fields__:
+        torch.testing.assert_close(getattr(part, name), getattr(whole, name)[torch.as_tensor(ids)], rtol=0, atol=0,
+                                   msg=name)

@@ -39,14 +39,14 @@ class TimedBackend:
     def step(self, targets):
         return self._timed(self.inner.step, targets)
 
-    def frame(self):
-        return self._timed(self.inner.frame)
+    def frame(self, env_ids=None):
+        return self._timed(self.inner.frame, env_ids)
 
     def get_state(self, env_ids=None):
         return self._timed(self.inner.get_state, env_ids)
 
-    def set_state(self, env_ids, states):
-        return self.inner.set_state(env_ids, states)
+    def set_state(self, env_ids, states, contact_forces=True):
+        return self.inner.set_state(env_ids, states, contact_forces)
 
 
 @pytest.mark.slow

@@ -62,8 +62,11 @@ class SimBackend(Protocol):
     state_dim: int
     """Length of one state row."""
 
-    def set_state(self, env_ids: np.ndarray, states: np.ndarray) -> None:
-        """Put ``states`` (n, state_dim) float64 into envs ``env_ids`` (n,); the frame follows."""
+    def set_state(self, env_ids: np.ndarray, states: np.ndarray, contact_forces: bool = True) -> None:
+        """Put ``states`` (n, state_dim) float64 into envs ``env_ids`` (n,); the frame follows.
+
+        ``contact_forces=False`` may skip the contact solve: the frame then reports zero contact
+        forces for those envs until their next step (positions and velocities stay current)."""
 
     def get_state(self, env_ids: np.ndarray | None = None) -> np.ndarray:
         """(n, state_dim) float64 copy of the states of ``env_ids`` (all envs when None)."""
@@ -71,8 +74,9 @@ class SimBackend(Protocol):
     def step(self, targets: torch.Tensor | np.ndarray) -> None:
         """One control step (Table S.1: 2 substeps of 1/60 s) towards hinge targets (E, 153)."""
 
-    def frame(self) -> SimFrame:
-        """The current :class:`SimFrame` (cached until the next step / set_state)."""
+    def frame(self, env_ids: np.ndarray | None = None) -> SimFrame:
+        """The current :class:`SimFrame` of all envs (cached until the next step / set_state), or of
+        ``env_ids`` (n,) only, rows in that order."""
 
     def close(self) -> None:
         """Release worker threads and buffers."""

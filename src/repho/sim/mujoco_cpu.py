@@ -107,6 +107,7 @@ class MujocoCPUBackend:
         self._hinge_cols = self._qpos_cols.start + self.layout.hinge_qpos.reshape(-1)
         self._frame_idx, self._frame_parts = _frame_gather(self.sensors)
         self._finite = np.ones(self.num_envs, dtype=bool)
+        self._forces_valid = np.ones(self.num_envs, dtype=bool)
         self._frame: SimFrame | None = None
         self._batch.reset()
 
@@ -117,11 +118,15 @@ class MujocoCPUBackend:
         rows = self._rows if env_ids is None else self._rows[np.asarray(env_ids, dtype=np.int64)]
         return rows[:, self._row_idx].copy()
 
-    def set_state(self, env_ids: np.ndarray, states: np.ndarray) -> None:
+    def set_state(self, env_ids: np.ndarray, states: np.ndarray, contact_forces: bool = True) -> None:
         """Put ``states`` (n, state_dim) into envs ``env_ids`` (n,) and recompute their frame.
 
-        The controls of those envs are set to their current hinge angles, so the contact forces
-        reported before the next step are those of holding the pose.
+        The controls of those envs are set to their current hinge angles. With ``contact_forces``
+        the full forward dynamics runs, so the contact forces reported before the next step are
+        those of holding the pose. Without, only the position and velocity stages run (a reset
+        state often penetrates, and its cold constraint solve costs ~5x the rest, measured in
+        docs/learning.md): positions and velocities are current, and the frame reports zero
+        contact forces for those envs until their next step.
         """
         ids = np.asarray(env_ids, dtype=np.int64).reshape(-1)
         states = np.asarray(states, dtype=np.float64)
@@ -132,9 +137,11 @@ class MujocoCPUBackend:
         self._rows[np.ix_(ids, self._row_idx)] = states
         self._ctrl[ids] = self._rows[np.ix_(ids, self._hinge_cols)]
         self._finite[ids] = self._healthy(ids)
+        self._forces_valid[ids] = contact_forces
         live = ids[self._finite[ids]]
         if live.size:
-            self._run(lambda sel: self._batch.forward(sel, stage=int(mujoco.mjtStage.mjSTAGE_ACC)), live)
+            stage = mujoco.mjtStage.mjSTAGE_ACC if contact_forces else mujoco.mjtStage.mjSTAGE_VEL
+            self._run(lambda sel: self._batch.forward(sel, stage=int(stage)), np.sort(live))
         self._frame = None
 
     # --- stepping ----------------------------------------------------------------------------
@@ -153,6 +160,7 @@ class MujocoCPUBackend:
             sel = None if live.size == self.num_envs else live
             self._run(lambda s: self._batch.step(s, nstep=self.cfg.substeps, stage=stage), sel)
             self._finite[live] &= self._healthy(live)
+        self._forces_valid[:] = True
         self._frame = None
 
     def _run(self, call, ids: np.ndarray | None) -> None:
@@ -173,19 +181,26 @@ class MujocoCPUBackend:
 
     # --- observation -------------------------------------------------------------------------
 
-    def frame(self) -> SimFrame:
-        """The :class:`SimFrame` of the current states (cached until the next step / set_state)."""
+    def frame(self, env_ids: np.ndarray | None = None) -> SimFrame:
+        """The :class:`SimFrame` of the current states of all envs (cached until the next step /
+        set_state), or of ``env_ids`` only (rows in that order; not cached)."""
+        if env_ids is not None:
+            return self._build_frame(np.asarray(env_ids, dtype=np.int64).reshape(-1))
         if self._frame is None:
-            self._frame = self._build_frame()
+            self._frame = self._build_frame(None)
         return self._frame
 
-    def _build_frame(self) -> SimFrame:
+    def _build_frame(self, ids: np.ndarray | None) -> SimFrame:
         lay = self.layout
-        e = self.num_envs
-        qpos = self._rows[:, self._qpos_cols]
-        qvel = self._rows[:, self._qvel_cols]
+        rows = self._rows if ids is None else self._rows[ids]
+        sensordata = self._sensordata if ids is None else self._sensordata[ids]
+        finite = self._finite if ids is None else self._finite[ids]
+        forces_valid = self._forces_valid if ids is None else self._forces_valid[ids]
+        e = rows.shape[0]
+        qpos = rows[:, self._qpos_cols]
+        qvel = rows[:, self._qvel_cols]
         o, od = lay.object_qpos, lay.object_dof
-        sensed = self._sensordata[:, self._frame_idx].astype(np.float32)
+        sensed = sensordata[:, self._frame_idx].astype(np.float32)
         part = {name: sensed[:, a:b] for name, (a, b) in self._frame_parts.items()}
         obj_quat = qpos[:, o + 3 : o + 7]
         with np.errstate(invalid="ignore", over="ignore"):
@@ -193,6 +208,9 @@ class MujocoCPUBackend:
             obj_angvel = _rotate(obj_quat, qvel[:, od + 3 : od + 6])
             hand = np.linalg.norm(part["hand_force"].reshape(e, 2, 3), axis=-1)
             max_contact = np.linalg.norm(part["max_contact"], axis=-1)
+        if not forces_valid.all():
+            hand[~forces_valid] = 0.0
+            max_contact[~forces_valid] = 0.0
 
         def t(x: np.ndarray) -> torch.Tensor:
             return torch.from_numpy(np.ascontiguousarray(x, dtype=np.float32))
@@ -210,7 +228,7 @@ class MujocoCPUBackend:
             hinge_vel=t(qvel[:, lay.hinge_dof]),
             hand_force=t(hand),
             max_contact_force=t(max_contact),
-            finite=torch.from_numpy(self._finite.copy()),
+            finite=torch.from_numpy(finite.copy()),
         )
 
     def close(self) -> None:

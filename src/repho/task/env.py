@@ -99,7 +99,9 @@ class TrackingEnv:
         dirs = np.broadcast_to(np.asarray(direction, dtype=np.int64), ids.shape)
         if np.any((dirs != 1) & (dirs != -1)):
             raise RephoError(f"TrackingEnv.reset: direction: must be +1 or -1, got {sorted(set(dirs.tolist()))}")
-        self.backend.set_state(ids, states)
+        # no contact solve at a reset (a reset pose often penetrates, and its cold solve costs ~5x
+        # the rest of the forward pass): an episode's first observation reads zero hand forces
+        self.backend.set_state(ids, states, contact_forces=False)
         # a new array (never mutate one handed out in an earlier step's info["state"]); only the
         # reset rows change
         self._state = self._state.copy()
@@ -109,11 +111,10 @@ class TrackingEnv:
         self.direction[t_ids] = torch.as_tensor(dirs.copy(), device=self.device)
         self.episode_step[t_ids] = 0
         self.contact_counter[t_ids] = 0
-        sim = self._sim_frame()
-        self.prev_hinge_vel[t_ids] = sim.hinge_vel[t_ids].reshape(len(ids), -1)
-        self.prev_object_vel[t_ids] = sim.object_linvel[t_ids]
         # observe the reset envs only (resets happen every step; the others keep their observation)
-        sub = type(sim)(**{f.name: getattr(sim, f.name)[t_ids] for f in dataclasses.fields(sim)})
+        sub = self._sim_frame(ids)
+        self.prev_hinge_vel[t_ids] = sub.hinge_vel.reshape(len(ids), -1)
+        self.prev_object_vel[t_ids] = sub.object_linvel
         obs = observe(self._phys(sub), self._futures(t_ids), self.cfg.observation)
         return torch.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
 
@@ -187,9 +188,10 @@ class TrackingEnv:
             targets = targets + self.reference.hinge_at(nxt, self.direction).reshape(self.num_envs, -1)
         return targets
 
-    def _sim_frame(self):
-        """The backend's SimFrame with every tensor on the reference's device (no-op when equal)."""
-        frame = self.backend.frame()
+    def _sim_frame(self, env_ids: np.ndarray | None = None):
+        """The backend's SimFrame (of all envs, or of ``env_ids``) with every tensor on the
+        reference's device (no-op when equal)."""
+        frame = self.backend.frame(env_ids)
         if frame.body_pos.device == self.device:
             return frame
         moved = {f.name: getattr(frame, f.name).to(self.device) for f in dataclasses.fields(frame)}

@@ -21,7 +21,7 @@ at z = 0).
 | current | object_rot | 6 | 6D(H R_o) |
 | current | object_linvel | 3 | H v_o |
 | current | object_angvel | 3 | H w_o |
-| current | hand_force | 2 | log(1 + f / scale), left, right contact-force sensors |
+| current | hand_force | 2 | log(1 + f / scale), left, right contact-force sensors (0 in an episode's first observation) |
 | current | joint_object_distance | 52 | d_j = distance of joint j to the object surface (Eq. 11's d; distance field) |
 | future k | body_pos_diff | 52 x 3 = 156 | H (p_hat_j - p_j) |
 | future k | body_rot_diff | 52 x 6 = 312 | 6D(R_j^T R_hat_j) |
