@@ -7,6 +7,13 @@ the same reference states, holding PD targets (``repho.sim.benchmark``), in phys
 is full physics steps/s over raw physics steps/s (target >= 0.8). It also reports the share of
 wall time spent in the PPO update for a full epoch of the ``cpu`` preset.
 
+A second raw figure replays, with ``mujoco.rollout``, exactly the physics one timed collect ran:
+the state and solver warmstart of every env before every control step, and the PD targets it
+applied. Its ratio (``ratio_full_over_same_states_raw``) leaves out that a policy's states (falls,
+hands pressing into the box, penetrating reset states) are dearer to simulate than the held
+reference poses of the first raw run: it is what the env, the policy and the resets cost on top
+of that very physics.
+
 Usage: ``PYTHONPATH=src python bench/bench_rl_env_step.py [--envs 256] [--steps 8] [--repeats 2]
 [--set KEY=VALUE ...]`` (overrides of the ``cpu`` preset, as ``repho train --set``; e.g.
 ``--set rl.precision=float32``).
@@ -20,10 +27,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import time
 
+import mujoco
 import numpy as np
 import torch
+from mujoco import rollout as mj_rollout
 
 from repho.assets.scene import build_scene
 from repho.data.example import generate_example
@@ -74,6 +84,7 @@ def main() -> None:
         best_full_cpu = min(best_full_cpu, (time.process_time() - c0) / physics_steps)
     full_physics = 1.0 / best_full
     raw_physics = 1.0 / best_raw
+    same = _same_states_raw(runner, env, base.sim, args.repeats)
     breakdown = _breakdown(runner, env)
 
     # one epoch of the cpu preset: share of wall time in the PPO update
@@ -92,10 +103,60 @@ def main() -> None:
         "full_physics_steps_per_s": full_physics,
         "ratio_full_over_raw": full_physics / raw_physics,
         "ratio_full_over_raw_cpu_time": best_raw_cpu / best_full_cpu,
+        "same_states_raw_physics_steps_per_s": same["raw"],
+        "same_states_full_physics_steps_per_s": same["full"],
+        "ratio_full_over_same_states_raw": same["full"] / same["raw"],
         "collect_breakdown_share": breakdown,
         "cpu_preset_epoch": {"num_envs": cpu.num_envs, "horizon": cpu.horizon, "seconds": stats.seconds,
                              "steps_per_s": stats.steps_per_s, "update_share": stats.update_share},
     }, indent=2))
+
+
+def _same_states_raw(runner: Runner, env: TrackingEnv, sim_cfg, repeats: int) -> dict[str, float]:
+    """Physics steps/s of one timed collect, and of ``mujoco.rollout`` replaying its physics: every
+    env's state and warmstart before every control step, with the targets that step applied."""
+    backend = env.backend
+    model = backend.model
+    rows, ctrls = [], []
+    inner_step = backend.step
+
+    def recording_step(targets):
+        rows.append(backend._batch.state.copy())  # the mjSTATE_INTEGRATION rows before the step
+        out = inner_step(targets)
+        ctrls.append(backend._ctrl.copy())  # the targets as applied (float64)
+        return out
+
+    backend.step = recording_step
+    t0 = time.perf_counter()
+    runner.collect()
+    full_s = time.perf_counter() - t0
+    backend.step = inner_step
+    spec_full = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    data = mujoco.MjData(model)
+    n = sum(r.shape[0] for r in rows)
+    init = np.empty((n, mujoco.mj_stateSize(model, spec_full)))
+    warm = np.empty((n, model.nv))
+    for i, row in enumerate(np.concatenate(rows)):
+        mujoco.mj_setState(model, data, row, int(mujoco.mjtState.mjSTATE_INTEGRATION))
+        mujoco.mj_getState(model, data, init[i], spec_full)
+        warm[i] = data.qacc_warmstart
+    nstep = sim_cfg.substeps
+    ctrl = np.ascontiguousarray(np.repeat(np.concatenate(ctrls)[:, None, :], nstep, axis=1))
+    threads = sim_cfg.num_threads if sim_cfg.num_threads > 0 else (os.cpu_count() or 1)
+    pool = mj_rollout.Rollout(nthread=threads)
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    out_state = np.empty((n, nstep, init.shape[1]))
+    raw_s = float("inf")
+    try:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            pool.rollout([model] * n, datas, init, ctrl, nstep=nstep, state=out_state, skip_checks=True,
+                         control_spec=int(mujoco.mjtState.mjSTATE_CTRL), initial_warmstart=warm)
+            raw_s = min(raw_s, time.perf_counter() - t0)
+    finally:
+        pool.close()
+    physics = n * nstep
+    return {"raw": physics / raw_s, "full": physics / full_s}
 
 
 class _Timed:
