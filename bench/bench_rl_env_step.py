@@ -9,8 +9,8 @@ wall time spent in the PPO update for a full epoch of the ``cpu`` preset.
 
 A second raw figure replays, with ``mujoco.rollout``, exactly the physics one timed collect ran:
 the state and solver warmstart of every env before every control step, and the PD targets it
-applied. Its ratio (``ratio_full_over_same_states_raw``) leaves out that a policy's states (falls,
-hands pressing into the box, penetrating reset states) are dearer to simulate than the held
+applied. Its ratio (``ratio_full_over_same_states_raw``) removes any difference between a
+policy's states (falls, hands pressing into the box, penetrating reset states) and the held
 reference poses of the first raw run: it is what the env, the policy and the resets cost on top
 of that very physics.
 
@@ -42,6 +42,7 @@ from repho.rl.ppo import PPOAgent
 from repho.rl.runner import Runner
 from repho.rl.samplers import UniformStartSampler
 from repho.sim.benchmark import benchmark as raw_benchmark
+from repho.sim.benchmark import rollout_states
 from repho.sim.mujoco_cpu import MujocoCPUBackend
 from repho.task.env import TrackingEnv
 from repho.task.reference import build_reference
@@ -117,29 +118,23 @@ def _same_states_raw(runner: Runner, env: TrackingEnv, sim_cfg, repeats: int) ->
     env's state and warmstart before every control step, with the targets that step applied."""
     backend = env.backend
     model = backend.model
-    rows, ctrls = [], []
+    states, ctrls = [], []
     inner_step = backend.step
 
     def recording_step(targets):
-        rows.append(backend._batch.state.copy())  # the mjSTATE_INTEGRATION rows before the step
-        out = inner_step(targets)
-        ctrls.append(backend._ctrl.copy())  # the targets as applied (float64)
-        return out
+        states.append(backend.get_state())  # state and warmstart of every env before the step
+        ctrls.append(np.asarray(targets, dtype=np.float64))  # as the backend copies them into ctrl
+        return inner_step(targets)
 
     backend.step = recording_step
     t0 = time.perf_counter()
     runner.collect()
     full_s = time.perf_counter() - t0
     backend.step = inner_step
-    spec_full = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    data = mujoco.MjData(model)
-    n = sum(r.shape[0] for r in rows)
-    init = np.empty((n, mujoco.mj_stateSize(model, spec_full)))
-    warm = np.empty((n, model.nv))
-    for i, row in enumerate(np.concatenate(rows)):
-        mujoco.mj_setState(model, data, row, int(mujoco.mjtState.mjSTATE_INTEGRATION))
-        mujoco.mj_getState(model, data, init[i], spec_full)
-        warm[i] = data.qacc_warmstart
+    before = np.concatenate(states)
+    init = rollout_states(model, before)
+    warm = np.ascontiguousarray(before[:, backend.layout.warmstart])
+    n = before.shape[0]
     nstep = sim_cfg.substeps
     ctrl = np.ascontiguousarray(np.repeat(np.concatenate(ctrls)[:, None, :], nstep, axis=1))
     threads = sim_cfg.num_threads if sim_cfg.num_threads > 0 else (os.cpu_count() or 1)

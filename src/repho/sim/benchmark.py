@@ -53,7 +53,7 @@ class BenchResult:
     """The same ratio on CPU time: steadier than wall time when other processes share the cores."""
 
 
-def _rollout_states(model: mujoco.MjModel, states: np.ndarray) -> np.ndarray:
+def rollout_states(model: mujoco.MjModel, states: np.ndarray) -> np.ndarray:
     """(E, state_dim) :data:`STATE_SPEC` states -> (E, n) ``mujoco.rollout`` initial states."""
     data = mujoco.MjData(model)
     out = np.empty((states.shape[0], mujoco.mj_stateSize(model, ROLLOUT_SPEC)))
@@ -93,7 +93,7 @@ def benchmark(
         datas = [mujoco.MjData(model) for _ in range(threads)]
         for e in env_counts:
             pick = np.arange(e) % states.shape[0]
-            init = _rollout_states(model, states[pick])
+            init = rollout_states(model, states[pick])
             ctrl = np.ascontiguousarray(np.repeat(targets[pick][:, None, :], nstep, axis=1), dtype=np.float64)
             out_state = np.empty((e, nstep, init.shape[1]))
             out_sensor = np.empty((e, nstep, model.nsensordata))
