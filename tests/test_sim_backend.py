@@ -178,3 +178,27 @@ def test_frame_of_some_envs_equals_rows_of_the_full_frame():
     for name in SimFrame.__dataclass_fields__:
         torch.testing.assert_close(getattr(part, name), getattr(whole, name)[torch.as_tensor(ids)], rtol=0, atol=0,
                                    msg=name)
+
+
+def test_persistent_and_per_thread_data_give_identical_runs():
+    """SimConfig.persistent only changes where MuJoCo keeps its work arrays: a persistent batch reuses
+    the position / velocity stages computed for the frame in its next step, including after resets
+    that wrote new states into some envs between steps."""
+    scene, seq = example_scene(), example_sequence()
+    ref = reference_states(seq, StateLayout.from_scene(scene))
+    frames = np.array([0, 30, 60, 90, 120, 150])
+    runs = [MujocoCPUBackend(scene, len(frames), SimConfig(num_threads=2, persistent=p)) for p in (True, False)]
+    for backend in runs:
+        backend.set_state(np.arange(len(frames)), ref.states[frames])
+    for k in range(6):
+        for backend in runs:
+            if k == 2:
+                backend.set_state(np.array([4, 1]), ref.states[[10, 100]], contact_forces=False)
+            if k == 4:
+                backend.set_state(np.array([0]), ref.states[[50]], contact_forces=True)
+            backend.step(_targets(ref, frames, k))
+        np.testing.assert_array_equal(runs[0].get_state(), runs[1].get_state())
+        a, b = runs[0].frame(), runs[1].frame()
+        for name in SimFrame.__dataclass_fields__:
+            torch.testing.assert_close(getattr(a, name), getattr(b, name), rtol=0, atol=0, msg=name)
+    assert runs[0]._batch.persistent and not runs[1]._batch.persistent

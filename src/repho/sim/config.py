@@ -18,6 +18,10 @@ class SimConfig:
     real step, Table S.1 "Sim dt" 1/60 s split into "Number of substeps" 2)."""
     num_threads: int = 0
     """Worker threads of the batch (one per core is fastest); 0 = all CPU cores."""
+    persistent: bool = True
+    """Keep one ``MjData`` per env (``mujoco.batch`` persistent mode) instead of one per thread.
+    Persistent, the position and velocity stages computed for the observation after each control
+    step are reused by the next physics step instead of being computed twice (MuJoCo >= 4.1)."""
     max_abs_qvel: float = 1000.0
     """An env whose |qvel| entry exceeds this (m/s or rad/s) counts as exploded (``finite`` False).
     A person's joints stay below ~50 rad/s; the margin keeps hard impacts from being flagged."""

@@ -1,10 +1,15 @@
-"""The CPU backend: native MuJoCo, E envs stepped on a persistent thread pool (``mujoco.batch``).
+"""The CPU backend: native MuJoCo, E envs stepped on C worker threads (``mujoco.batch``).
 
 ``mujoco.batch.Batch`` (MuJoCo >= 4) keeps each env's state in a row (``mjSTATE_INTEGRATION``)
-and steps the envs on ``num_threads`` C threads, one shared ``MjData`` per thread (a persistent
-batch, one ``MjData`` per env, gave bit-identical states but 2-10 % fewer steps per CPU-second,
-measured with 64 and 256 envs: cache misses). It is the batched counterpart of
-``mujoco.rollout`` with two things rollout lacks and this backend needs (``bench/sim_engines.py``):
+and steps the envs on ``num_threads`` C threads. With ``SimConfig.persistent`` (the default) it
+keeps one ``MjData`` per env, so the position and velocity stages computed for the frame after a
+control step are reused by the next physics step instead of being computed again; otherwise one
+``MjData`` per thread is shared by its envs. Both give bit-identical states (tested). Which is
+faster depends on the CPU's caches: on an AMD EPYC 2-core machine, persistent gave 3-12 % more
+physics steps per second in the stepping loop (64 and 256 envs, 1 and 2 threads, 2026-12-17); on
+an Intel Xeon 2-core machine earlier, per-thread data was 2-10 % faster (cache misses).
+
+It is the batched counterpart of ``mujoco.rollout`` with two things rollout lacks and this backend needs (``bench/sim_engines.py``):
 
 - its state rows include the solver warmstart, so ``set_state(get_state())`` followed by steps
   reproduces an uninterrupted run bit-exactly (``mujoco.rollout`` restarts each call from a cold
@@ -95,7 +100,7 @@ class MujocoCPUBackend:
         self.sensors = SensorLayout.from_model(self.model)
         self.device = torch.device("cpu")
         threads = cfg.num_threads if cfg.num_threads > 0 else (os.cpu_count() or 1)
-        self._batch = mj_batch.Batch(self.model, self.num_envs, nthread=threads, persistent=False)
+        self._batch = mj_batch.Batch(self.model, self.num_envs, nthread=threads, persistent=cfg.persistent)
         if self._batch.nstate != mujoco.mj_stateSize(self.model, ROW_SPEC):
             raise RuntimeError("mujoco.batch state rows are not mjSTATE_INTEGRATION rows")
         self._row_idx = state_row_index(self.model)
