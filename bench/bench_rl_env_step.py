@@ -12,7 +12,9 @@ the state and solver warmstart of every env before every control step, and the P
 applied. Its ratio (``ratio_full_over_same_states_raw``) removes any difference between a
 policy's states (falls, hands pressing into the box, penetrating reset states) and the held
 reference poses of the first raw run: it is what the env, the policy and the resets cost on top
-of that very physics.
+of that very physics. A third figure replays the same collect through a fresh backend with the env
+loop's backend calls only (``set_state`` of the reset envs, ``step``, ``frame``; no torch work):
+``ratio_backend_over_same_states_raw`` is the ceiling of the full loop's ratio on this machine.
 
 Usage: ``PYTHONPATH=src python bench/bench_rl_env_step.py [--envs 256] [--steps 8] [--repeats 2]
 [--set KEY=VALUE ...]`` (overrides of the ``cpu`` preset, as ``repho train --set``; e.g.
@@ -107,6 +109,8 @@ def main() -> None:
         "same_states_raw_physics_steps_per_s": same["raw"],
         "same_states_full_physics_steps_per_s": same["full"],
         "ratio_full_over_same_states_raw": same["full"] / same["raw"],
+        "same_states_backend_physics_steps_per_s": same["backend"],
+        "ratio_backend_over_same_states_raw": same["backend"] / same["raw"],
         "collect_breakdown_share": breakdown,
         "cpu_preset_epoch": {"num_envs": cpu.num_envs, "horizon": cpu.horizon, "seconds": stats.seconds,
                              "steps_per_s": stats.steps_per_s, "update_share": stats.update_share},
@@ -134,6 +138,7 @@ def _same_states_raw(runner: Runner, env: TrackingEnv, sim_cfg, repeats: int) ->
     before = np.concatenate(states)
     init = rollout_states(model, before)
     warm = np.ascontiguousarray(before[:, backend.layout.warmstart])
+    backend_s = _backend_replay(env, sim_cfg, states, ctrls, repeats)
     n = before.shape[0]
     nstep = sim_cfg.substeps
     ctrl = np.ascontiguousarray(np.repeat(np.concatenate(ctrls)[:, None, :], nstep, axis=1))
@@ -151,7 +156,30 @@ def _same_states_raw(runner: Runner, env: TrackingEnv, sim_cfg, repeats: int) ->
     finally:
         pool.close()
     physics = n * nstep
-    return {"raw": physics / raw_s, "full": physics / full_s}
+    return {"raw": physics / raw_s, "full": physics / full_s, "backend": physics / backend_s}
+
+
+def _backend_replay(env: TrackingEnv, sim_cfg, states: list[np.ndarray], ctrls: list[np.ndarray],
+                    repeats: int) -> float:
+    """Seconds (best of ``repeats``) for a fresh backend to replay the recorded collect with the
+    env loop's backend calls and nothing else: before each control step, ``set_state`` (without
+    the contact solve, as a reset does) of the envs whose recorded state differs from the backend's
+    (the envs the collect reset), then ``step`` and ``frame``. The physics is deterministic, so the
+    other envs already hold their recorded states."""
+    backend = MujocoCPUBackend(env.backend.scene, env.num_envs, sim_cfg)
+    best = float("inf")
+    for _ in range(repeats):
+        backend.set_state(np.arange(env.num_envs), states[0], contact_forces=False)
+        t0 = time.perf_counter()
+        for before, ctrl in zip(states, ctrls):
+            moved = np.flatnonzero((backend.get_state() != before).any(axis=1))
+            if moved.size:
+                backend.set_state(moved, before[moved], contact_forces=False)
+            backend.step(ctrl)
+            backend.frame()
+        best = min(best, time.perf_counter() - t0)
+    backend.close()
+    return best
 
 
 class _Timed:
