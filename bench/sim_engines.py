@@ -8,9 +8,10 @@ held PD targets, ``--steps`` control steps of 2 physics steps:
 - ``rollout, one call``: ``mujoco.rollout`` for all 2 x steps physics steps at once (the raw limit);
 - ``rollout, one call per control step``: what an env loop on ``mujoco.rollout`` does (cold solver
   warmstart at every call; sensordata one substep behind the returned state);
-- ``batch shared, stage VEL``: the backend's engine (one MjData per thread; kinematics current
-  after each step);
-- ``batch persistent, stage VEL``: the same with one MjData per env;
+- ``batch shared, stage VEL``: the backend with ``SimConfig.persistent=False`` (one MjData per
+  thread; kinematics current after each step);
+- ``batch persistent, stage VEL``: the backend's default, one MjData per env (the next step reuses
+  the stages computed for the kinematics);
 - ``batch shared, no stage``: derived fields one substep behind the state (not usable as is,
   shown for the cost of the VEL stage).
 

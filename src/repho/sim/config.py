@@ -21,7 +21,8 @@ class SimConfig:
     persistent: bool = True
     """Keep one ``MjData`` per env (``mujoco.batch`` persistent mode) instead of one per thread.
     Persistent, the position and velocity stages computed for the observation after each control
-    step are reused by the next physics step instead of being computed twice (MuJoCo >= 4.1)."""
+    step are reused by the next physics step instead of being computed twice. Bit-identical states
+    either way; which is faster depends on the CPU's caches (see ``repho.sim.mujoco_cpu``)."""
     max_abs_qvel: float = 1000.0
     """An env whose |qvel| entry exceeds this (m/s or rad/s) counts as exploded (``finite`` False).
     A person's joints stay below ~50 rad/s; the margin keeps hard impacts from being flagged."""

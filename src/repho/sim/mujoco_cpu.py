@@ -9,7 +9,8 @@ faster depends on the CPU's caches: on an AMD EPYC 2-core machine, persistent ga
 physics steps per second in the stepping loop (64 and 256 envs, 1 and 2 threads, 2026-12-17); on
 an Intel Xeon 2-core machine earlier, per-thread data was 2-10 % faster (cache misses).
 
-It is the batched counterpart of ``mujoco.rollout`` with two things rollout lacks and this backend needs (``bench/sim_engines.py``):
+It is the batched counterpart of ``mujoco.rollout`` with two things rollout lacks and this backend
+needs (``bench/sim_engines.py``):
 
 - its state rows include the solver warmstart, so ``set_state(get_state())`` followed by steps
   reproduces an uninterrupted run bit-exactly (``mujoco.rollout`` restarts each call from a cold
