@@ -22,7 +22,9 @@ class SimConfig:
     """Keep one ``MjData`` per env (``mujoco.batch`` persistent mode) instead of one per thread.
     Persistent, the position and velocity stages computed for the observation after each control
     step are reused by the next physics step instead of being computed twice. Bit-identical states
-    either way; which is faster depends on the CPU's caches (see ``repho.sim.mujoco_cpu``)."""
+    either way; which is faster depends on the CPU's caches (see ``repho.sim.mujoco_cpu``). Memory:
+    each env's ``MjData`` reserves the model's arena (23 MB for the example scene) and touches a
+    part of it: 1024 envs added ~0.8 GB resident (measured 2026-12-17)."""
     max_abs_qvel: float = 1000.0
     """An env whose |qvel| entry exceeds this (m/s or rad/s) counts as exploded (``finite`` False).
     A person's joints stay below ~50 rad/s; the margin keeps hard impacts from being flagged."""
