@@ -62,7 +62,7 @@ def main() -> None:
     seq = generate_example()
     base = resolve("cpu", parse_overrides(args.overrides))
     scene = build_scene(seq, base.scene)
-    reference = build_reference(seq, scene, base.task)
+    reference = build_reference(seq, scene, base.task, base.rl.device)  # the env math where the policy is
     t = reference.num_frames
     states = reference.kinematic_states(np.arange(t), 1)
     targets = reference.hinge[0].reshape(t, -1).cpu().numpy().astype(np.float64)
