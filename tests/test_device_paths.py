@@ -115,11 +115,12 @@ def test_ppo_update_on_device_matches_the_cpu_update(device):
         storage.values.copy_(agent.value(storage.obs.reshape(32, -1)).reshape(4, 8))
         storage.next_values[:-1] = storage.values[1:]
         storage.log_std.copy_(agent.actor.log_std.detach())
+        torch.manual_seed(5)  # the minibatch permutations (sampling above used each device's generator)
         losses[where] = agent.update(storage)
         actors[where] = {k: v.cpu() for k, v in agent.actor.state_dict().items()}
     for key in ("loss/actor", "loss/critic", "kl"):
-        assert losses[device][key] == pytest.approx(losses["cpu"][key], rel=1e-3, abs=1e-6), key
-    # Adam steps are not bit-identical across devices (reduction order); they agree to float32 noise
+        assert losses[device][key] == pytest.approx(losses["cpu"][key], rel=1e-3, abs=1e-5), key
+    # same minibatches (CPU permutations); Adam steps differ only by float32 reduction order
     for name, value in actors["cpu"].items():
         torch.testing.assert_close(actors[device][name], value, atol=1e-4, rtol=1e-3)
 

@@ -61,14 +61,18 @@ class RolloutStorage:
         self.done[t] = done
 
     def minibatches(self, minibatch_size: int, mini_epochs: int) -> Iterator[Minibatch]:
-        """``mini_epochs`` random permutations of the H x E samples, cut in minibatches."""
+        """``mini_epochs`` random permutations of the H x E samples, cut in minibatches.
+
+        The permutations come from torch's CPU generator whatever the storage's device, so an update
+        from the same generator state takes the same minibatches on a GPU as on the CPU
+        (tests/test_device_paths.py compares the two)."""
         n = self.horizon * self.num_envs
         flat = (
             self.obs.reshape(n, -1), self.actions.reshape(n, -1), self.log_prob.reshape(n),
             self.mean.reshape(n, -1), self.advantages.reshape(n), self.returns.reshape(n),
         )
         for _ in range(mini_epochs):
-            order = torch.randperm(n, device=self.obs.device)
+            order = torch.randperm(n).to(self.obs.device)
             for start in range(0, n, minibatch_size):
                 idx = order[start:start + minibatch_size]
                 yield Minibatch(*(x[idx] for x in flat))
