@@ -1,6 +1,9 @@
 """TrackingEnv end to end on MuJoCo: a tiny generated sequence (default skeleton standing still
 next to a box), the real scene, reference and CPU backend."""
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -9,8 +12,8 @@ from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
 from repho.sim.config import SimConfig
 from repho.sim.mujoco_cpu import MujocoCPUBackend
-from repho.task.config import TaskConfig
-from repho.task.env import TrackingEnv
+from repho.task.config import ActionConfig, TaskConfig
+from repho.task.env import BODY_HINGES, TrackingEnv
 from repho.task.observations import observation_dim, observation_layout
 from repho.task.reference import StateTargets, build_reference
 
@@ -70,3 +73,24 @@ def test_replace_targets_from_simulated_states(setup):
     torch.testing.assert_close(after.body_pos[0], env.backend.frame().body_pos[0], atol=1e-5, rtol=0)
     assert not torch.allclose(after.hinge, before.hinge)
     torch.testing.assert_close(forward.body_pos, before.body_pos)  # the other direction is untouched
+
+
+@pytest.mark.parametrize("mode", ["relative", "absolute"])
+def test_fingers_following_the_reference_take_the_body_hinges_only(setup, mode):
+    _, scene, ref, _ = setup
+    action = ActionConfig(mode=mode, scale=0.25 if mode == "relative" else math.pi)
+    cfgs = {f: dataclasses.replace(CFG, action=dataclasses.replace(action, fingers=f)) for f in ("policy", "reference")}
+    envs = {f: TrackingEnv(MujocoCPUBackend(scene, 2, SimConfig(num_threads=1)), ref, c) for f, c in cfgs.items()}
+    assert (envs["policy"].action_dim, envs["reference"].action_dim) == (153, BODY_HINGES)
+    frames = np.array([4, 20])
+    body = 0.2 * torch.randn(2, BODY_HINGES, generator=torch.Generator().manual_seed(0))
+    for f, env in envs.items():
+        env.reset(np.arange(2), frames, ref.kinematic_states(frames, 1), 1)
+    # the same PD targets spelled out in 153 dims: the fingers' part is the next reference frame
+    fingers = ref.hinge_at(torch.as_tensor(frames + 1), torch.ones(2, dtype=torch.long)).reshape(2, -1)[:, BODY_HINGES:]
+    full = torch.cat([body, torch.zeros_like(fingers) if mode == "relative" else fingers / action.scale], dim=1)
+    out_ref = envs["reference"].step(body)
+    out_pol = envs["policy"].step(full)
+    np.testing.assert_allclose(out_ref.info["state"], out_pol.info["state"], atol=1e-9)
+    for env in envs.values():
+        env.backend.close()

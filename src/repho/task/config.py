@@ -16,6 +16,7 @@ from repho.errors import RephoError
 
 RewardCombination = Literal["product", "weighted_sum"]
 ActionMode = Literal["absolute", "relative"]
+FingerControl = Literal["policy", "reference"]
 ErrorReduction = Literal["mean", "sum"]
 
 
@@ -126,10 +127,17 @@ class ActionConfig:
     bounds loss (|mean| <= 1.1) still lets a squat's knee reach ~2 rad."""
     clip: float = 5.0
     """Actions are clipped to [-clip, clip] before scaling (the PPO bounds loss keeps them inside)."""
+    fingers: FingerControl = "policy"
+    """``policy``: the action sets all 153 hinge targets (the paper; InterMimic). ``reference``: the
+    90 hinges of the 30 finger joints (SMPL-H joints 22-51) follow the reference (PD target = the
+    next reference angles, in both modes) and the action is the 63 body hinges only, so PPO's
+    exploration noise and its KL step go to the joints that keep the body up."""
 
     def __post_init__(self) -> None:
         if self.mode not in ("absolute", "relative"):
             raise RephoError(f"task config: action.mode: unknown {self.mode!r}, use absolute or relative")
+        if self.fingers not in ("policy", "reference"):
+            raise RephoError(f"task config: action.fingers: unknown {self.fingers!r}, use policy or reference")
         if self.scale <= 0 or self.clip <= 0:
             raise RephoError("task config: action: scale and clip must be > 0")
 

@@ -35,6 +35,10 @@ from repho.utils.atomic import atomic_path
 ACTION_DIM = 153
 """51 joints x 3 hinges, SMPL-H order (docs/architecture.md, Actuators)."""
 
+BODY_HINGES = 63
+"""Hinges of the 21 body joints (SMPL-H joints 1-21); the 90 after them move the 30 fingers. The
+action dimension with ``task.action.fingers = reference``."""
+
 
 @dataclass(frozen=True)
 class StepOut:
@@ -68,7 +72,7 @@ class TrackingEnv:
         self.nonfinite_dir = None if nonfinite_dir is None else Path(nonfinite_dir)
         self.num_envs = int(backend.num_envs)
         self.obs_dim = observation_dim(cfg.observation)
-        self.action_dim = ACTION_DIM
+        self.action_dim = BODY_HINGES if cfg.action.fingers == "reference" else ACTION_DIM
         self.dt = 1.0 / reference.fps
         self.device = reference.device
         e = self.num_envs
@@ -120,7 +124,8 @@ class TrackingEnv:
 
     # ------------------------------------------------------------------------------ step
     def step(self, actions: torch.Tensor) -> StepOut:
-        """Advance all envs one control step with ``actions (E, 153)``."""
+        """Advance all envs one control step with ``actions (E, action_dim)`` (153, or 63 when the
+        fingers follow the reference)."""
         with _torch_threads(self.cfg.torch_threads, self.device):
             return self._step(actions)
 
@@ -180,13 +185,19 @@ class TrackingEnv:
 
     # --------------------------------------------------------------------------- helpers
     def _pd_targets(self, actions: torch.Tensor) -> torch.Tensor:
-        """(E, 153) actions -> (E, 153) hinge PD targets (ActionConfig)."""
-        a = actions.to(self.device, torch.float32).clamp(-self.cfg.action.clip, self.cfg.action.clip)
-        targets = self.cfg.action.scale * a
-        if self.cfg.action.mode == "relative":
-            nxt = self.reference.clamp(self.frame + self.direction)
-            targets = targets + self.reference.hinge_at(nxt, self.direction).reshape(self.num_envs, -1)
-        return targets
+        """(E, action_dim) actions -> (E, 153) hinge PD targets (ActionConfig)."""
+        cfg = self.cfg.action
+        a = actions.to(self.device, torch.float32).clamp(-cfg.clip, cfg.clip)
+        targets = cfg.scale * a
+        if cfg.mode == "absolute" and self.action_dim == ACTION_DIM:
+            return targets
+        nxt = self.reference.clamp(self.frame + self.direction)
+        ref = self.reference.hinge_at(nxt, self.direction).reshape(self.num_envs, -1)
+        if cfg.mode == "relative":
+            targets = targets + ref[:, : self.action_dim]
+        if self.action_dim == ACTION_DIM:
+            return targets
+        return torch.cat([targets, ref[:, self.action_dim :]], dim=1)  # fingers follow the reference
 
     def _sim_frame(self, env_ids: np.ndarray | None = None):
         """The backend's SimFrame (of all envs, or of ``env_ids``) with every tensor on the
