@@ -33,7 +33,6 @@ else
   export PYTHONPATH=$PWD/src
 fi
 [ -d .devcache ] && export REPHO_CACHE=$PWD/.devcache
-repho() { python3 -m repho.cli.main "$@"; }
 step() { case " $STEPS " in *" $1 "*) return 0 ;; *) return 1 ;; esac; }
 
 if step env; then
@@ -70,5 +69,5 @@ if step learning; then
     --budget-minutes "$LEARN_MINUTES" --set "rl.device=$DEVICE" --set "sim.num_threads=$THREADS" \
     --set "rl.num_envs=$LEARN_ENVS" --set "rl.minibatch_size=$((LEARN_ENVS * 16))" --json > /dev/null 2> "$OUT/learning.log"
   cp "$run/result.json" "$OUT/learning_result.json" 2>/dev/null
-  repho curves "$run" --json > "$OUT/learning.json" && cat "$OUT/learning.json"
+  python3 -m repho.cli.main curves "$run" --json > "$OUT/learning.json" && cat "$OUT/learning.json"
 fi

@@ -21,6 +21,8 @@ import numpy as np
 import pytest
 import torch
 from task_kinematic_backend import standing_sequence
+from test_recovery_pipeline import OVERRIDES as RECOVERY_TINY
+from test_rl_cli_train import TINY
 
 from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
@@ -57,10 +59,6 @@ pytestmark = pytest.mark.parametrize(
     [pytest.param(d, marks=pytest.mark.skipif(not _usable(d), reason=f"torch cannot use device {d!r} here"))
      for d in DEVICES],
 )
-
-TINY = ["--set", "rl.num_envs=4", "--set", "rl.horizon=4", "--set", "rl.minibatch_size=8", "--set", "rl.mini_epochs=1",
-        "--set", "rl.actor_hidden=[32]", "--set", "rl.critic_hidden=[32]", "--set", "rl.checkpoint_every=1"]
-
 
 @pytest.fixture(scope="module")
 def standing():
@@ -145,13 +143,7 @@ def test_train_resume_and_init_on_cpu_from_a_device_run(tmp_path, device):
 
 
 def test_recovery_on_device_writes_its_outputs(tmp_path, device):
-    overrides = {
-        "rl.num_envs": 4, "rl.horizon": 6, "rl.minibatch_size": 12, "rl.mini_epochs": 1, "rl.actor_hidden": [16],
-        "rl.critic_hidden": [16], "rl.max_epochs": 3, "rl.checkpoint_every": 2, "rl.device": device,
-        "recovery.traverse_rsi_epochs": 1, "recovery.l_valid_1": 2, "recovery.l_valid_2": 4, "recovery.m": 1,
-        "recovery.n1": 2, "recovery.n2": 3, "recovery.cross_period": 2, "recovery.track_period": 2,
-    }
-    cfg = resolve("cpu", overrides)
+    cfg = resolve("cpu", {**RECOVERY_TINY, "rl.device": device})
     seq = standing_sequence(12)
     save(seq, tmp_path / "in.npz")
     folder = create(tmp_path / "run", cfg, tmp_path / "in.npz")
