@@ -182,3 +182,27 @@ def test_hand_force_sensor_reads_the_weight_on_the_palm():
     weight = scene.object_mass * 9.81
     assert np.mean(left[-15:]) == pytest.approx(weight, rel=0.2)
     assert max(right) == 0.0
+
+
+def test_hand_sensors_ignore_the_hands_own_fingers():
+    """The example's rest pose has its pinkies touching the wrist geoms (self-contact): the hand
+    sensors count contact with the object only, so they read 0 N while the hands hold nothing."""
+    from repho.data.example import generate_example
+    from repho.sim.state import StateLayout, reference_states
+
+    seq = generate_example()
+    scene = build_scene(seq, SceneConfig())
+    m, d = scene.model, mujoco.MjData(scene.model)
+    states = reference_states(seq, StateLayout.from_scene(scene))
+    d.qpos[:] = states.qpos[0]
+    d.ctrl[:] = states.hinges[0].reshape(-1)
+    hands = {m.body(n).id for n in JOINT_NAMES if n.startswith(("L_", "R_")) and
+             any(k in n for k in ("Wrist", "Index", "Middle", "Ring", "Pinky", "Thumb"))}
+    self_touch = 0
+    for _ in range(10):
+        mujoco.mj_step(m, d)
+        self_touch += sum(m.geom_bodyid[c.geom1] in hands and m.geom_bodyid[c.geom2] in hands
+                          for c in d.contact[: d.ncon])
+        for adr in scene.hand_touch_adr:
+            assert np.linalg.norm(d.sensordata[adr:adr + 3]) == 0.0
+    assert self_touch > 0  # the case the sensors must ignore does occur

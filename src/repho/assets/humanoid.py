@@ -8,9 +8,10 @@ servos ordered SMPL-H joint 1..51 x (x, y, z), ``ctrlrange`` = the hinge range. 
 :mod:`repho.assets.humanoid_geoms`, their masses from density x volume
 (:class:`repho.assets.config.SegmentDensities`).
 
-Sensors: a ``contact`` sensor per hand (subtree of the wrist = palm + 15 finger bodies,
-``reduce="netforce"``: 3 values, the net contact force on the hand, whose norm is the hand force the
-paper reads from IsaacGym's hand force sensor); optionally frame sensors of every body and a
+Sensors: a ``contact`` sensor per hand (subtree of the wrist = palm + 15 finger bodies, against the
+object body only, so a finger resting on its own palm is no contact; ``reduce="netforce"``: 3
+values, the net contact force on the hand, whose norm is the hand force the paper reads from
+IsaacGym's hand force sensor); optionally frame sensors of every body and a
 max-contact-force sensor over the whole humanoid (see :class:`repho.assets.config.SceneConfig`).
 """
 
@@ -153,9 +154,10 @@ def _actuators(cfg: SceneConfig) -> list[ET.Element]:
     return out
 
 
-def _sensors(cfg: SceneConfig) -> list[ET.Element]:
+def _sensors(cfg: SceneConfig, hand_contact_body: str | None) -> list[ET.Element]:
+    touch = {} if hand_contact_body is None else {"body2": hand_contact_body}
     out = [
-        ET.Element("contact", {"name": sensor, "subtree1": wrist, "data": "force", "reduce": "netforce",
+        ET.Element("contact", {"name": sensor, "subtree1": wrist, **touch, "data": "force", "reduce": "netforce",
                                "num": "1"})
         for sensor, wrist in zip(HAND_SENSORS, ("L_Wrist", "R_Wrist"))
     ]
@@ -194,10 +196,13 @@ def _rest_overlaps(xml: str) -> list[tuple[str, str]]:
     return sorted(pairs, key=lambda p: (JOINT_NAMES.index(p[0]), JOINT_NAMES.index(p[1])))
 
 
-def build_humanoid_mjcf(skeleton_offsets: np.ndarray, cfg: SceneConfig) -> HumanoidMJCF:
+def build_humanoid_mjcf(skeleton_offsets: np.ndarray, cfg: SceneConfig,
+                        hand_contact_body: str | None = None) -> HumanoidMJCF:
     """MJCF elements of the humanoid for a skeleton ``(52, 3)`` (offsets from the parent, metres).
 
-    The pelvis is placed at the standing height of the rest pose (soles on z = 0).
+    The pelvis is placed at the standing height of the rest pose (soles on z = 0). With
+    ``hand_contact_body`` the hand sensors count only contacts with that body (the object of the
+    scene); without, every contact of the hand, its own fingers touching the palm included.
     """
     offsets = np.asarray(skeleton_offsets, dtype=np.float64)
     if offsets.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(offsets)):
@@ -206,5 +211,5 @@ def build_humanoid_mjcf(skeleton_offsets: np.ndarray, cfg: SceneConfig) -> Human
     excludes = tuple(_rest_overlaps(_standalone(body))) if cfg.self_collision else ()
     model = mujoco.MjModel.from_xml_string(_standalone(body, excludes))
     mass = float(model.body_subtreemass[model.body("Pelvis").id])
-    return HumanoidMJCF(body=body, actuators=tuple(_actuators(cfg)), sensors=tuple(_sensors(cfg)),
+    return HumanoidMJCF(body=body, actuators=tuple(_actuators(cfg)), sensors=tuple(_sensors(cfg, hand_contact_body)),
                         excludes=excludes, mass=mass)

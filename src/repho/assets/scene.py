@@ -168,7 +168,7 @@ def _object_body(seq: HOISequence, geo: ObjectGeometry, cfg: SceneConfig) -> tup
 
 
 def _scene_xml(seq: HOISequence, cfg: SceneConfig, geo: ObjectGeometry) -> tuple[str, float]:
-    human = build_humanoid_mjcf(seq.skeleton_offsets, cfg)
+    human = build_humanoid_mjcf(seq.skeleton_offsets, cfg, hand_contact_body=OBJECT_BODY)
     root = ET.Element("mujoco", {"model": f"repho_{seq.object_name}"})
     ET.SubElement(root, "compiler", {"angle": "radian", "autolimits": "true"})
     ET.SubElement(root, "option", {"timestep": f"{cfg.timestep:.9g}", "integrator": cfg.integrator,
