@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from repho.assets.config import SceneConfig
+from repho.control.config import TrackerConfig
 from repho.errors import RephoError
 from repho.recovery.config import RecoveryConfig
 from repho.rl.config import PPOConfig
@@ -45,6 +46,8 @@ class RunConfig:
     """PPO and the runner (Table S.3)."""
     recovery: RecoveryConfig
     """Adaptive sampling, buffers, dual propagation (S.3, Alg. 2/3)."""
+    control: TrackerConfig
+    """The sampling tracker (``repho track``): elites, samples, offsets, cost weights."""
 
     def __post_init__(self) -> None:
         if self.rl.max_episode_length != self.task.termination.max_episode_length:
@@ -56,6 +59,7 @@ class RunConfig:
 
 STAGES: dict[str, type] = {
     "scene": SceneConfig, "sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig,
+    "control": TrackerConfig,
 }
 """RunConfig field -> stage config class. A class with ``paper()`` / ``cpu()`` gives each preset
 from them (every stage has both); a class without them would be the same in every preset."""

@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "repho.cli.commands_eval",
     "repho.cli.commands_sim",
     "repho.cli.commands_recover",
+    "repho.cli.commands_track",
 )
 """Modules that add sub-commands; each has ``register(app: typer.Typer) -> None``."""
 

@@ -78,13 +78,14 @@ def create(root: Path, cfg: RunConfig, input_path: Path) -> RunFolder:
     return folder
 
 
-def reopen(root: Path) -> tuple[RunFolder, RunConfig]:
-    """Open an existing run folder for ``--resume``: its stored config and a new start record."""
+def reopen(root: Path, checkpoint: str = "checkpoints/last.pt") -> tuple[RunFolder, RunConfig]:
+    """Open an existing run folder for ``--resume``: its stored config and a new start record.
+    ``checkpoint`` (relative to the folder) is the file the resume continues from."""
     folder = RunFolder(Path(root))
     if not folder.config_path.is_file():
         raise input_error(folder.root, "config.json", "no run to resume here (missing)")
-    if not folder.last_checkpoint.is_file():
-        raise input_error(folder.root, "checkpoints/last.pt", "no checkpoint to resume from (missing)")
+    if not (folder.root / checkpoint).is_file():
+        raise input_error(folder.root, checkpoint, "no checkpoint to resume from (missing)")
     cfg = from_json(folder.config_path.read_text(), str(folder.config_path))
     meta = read_meta(folder)
     meta["starts"].append(_start_record())

@@ -1,0 +1,172 @@
+"""One batch of candidates: n start states, n offset sequences, simulated together over a horizon.
+
+All candidates of a batch are stepped together through one :class:`repho.sim.backend.SimBackend`
+(all cores). Each step the PD targets are the reference's hinge angles at the frame the step
+reaches plus the candidate's offset; then the S.6 rules (:mod:`repho.task.terminations`, the very
+functions the tracking env uses) and the cost (:mod:`repho.control.cost`) are evaluated on the
+new state. A candidate that trips a rule (or goes non-finite) inside the window is dead; in the
+look-ahead it pays :attr:`repho.control.config.CostConfig.lookahead_failure` and stops counting.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from repho.control import cost as C
+from repho.control.config import CostConfig
+from repho.sim.backend import SimBackend
+from repho.task import terminations as T
+from repho.task.config import TaskConfig
+from repho.task.observations import phys_state_from_frame
+from repho.task.reference import Reference, direction_index
+
+
+@dataclass(frozen=True, eq=False)
+class BatchOutcome:
+    """What n candidates did over one horizon (numpy; W = steps of the window)."""
+
+    cost: np.ndarray
+    """(n,) float64 window cost + weighted look-ahead cost (+ look-ahead failure penalty)."""
+    alive: np.ndarray
+    """(n,) bool, no S.6 rule fired and the physics stayed finite inside the window."""
+    failed_rule: np.ndarray
+    """(n,) object array: the rule that killed a dead candidate (``object``, ``contact``,
+    ``root_height``, ``joints``, ``nonfinite``), "" for the living."""
+    targets: np.ndarray
+    """(n, W, 153) float64 PD targets of the window steps (what the backend was given)."""
+    states: np.ndarray
+    """(n, W, S) float64 state after each window step."""
+    hand_contact: np.ndarray
+    """(n, W, 2) bool simulated hand-object contact of each window step."""
+    step_cost: np.ndarray
+    """(n, W) float64 cost of each window step."""
+    counters: np.ndarray
+    """(n, 2) int S.6 (ii) contact-loss counters after the window."""
+
+
+class CandidateSimulator:
+    """Simulates batches of candidates of one reference and direction on one backend."""
+
+    def __init__(self, backend: SimBackend, reference: Reference, task: TaskConfig, cost: CostConfig,
+                 body_masses: np.ndarray, substeps: int) -> None:
+        """``body_masses`` (52,) kg of the SMPL-H bodies; ``substeps`` physics steps per control step
+        (for the physics-step count only)."""
+        self.backend = backend
+        self.substeps = int(substeps)
+        self.reference = reference
+        self.task = task
+        self.cost = cost
+        self.capacity = int(backend.num_envs)
+        self.masses = torch.as_tensor(body_masses, dtype=torch.float32)
+        self.dt = 1.0 / reference.fps
+        self.root_velocity = root_velocity_table(reference)
+        self.physics_steps = 0
+        """Physics steps simulated so far (candidates x control steps x substeps)."""
+        self.control_steps = 0
+        """Candidate control steps simulated so far."""
+
+    def run(self, states: np.ndarray, counters: np.ndarray, frame: int, direction: int,
+            offsets: np.ndarray, window: int) -> BatchOutcome:
+        """Simulate n <= capacity candidates.
+
+        Args:
+            states: (n, S) start states (at reference frame ``frame``).
+            counters: (n, 2) S.6 (ii) counters at the start.
+            frame: reference frame of the start states.
+            direction: +1 forward, -1 backward (the reference is time-reversed, physics runs forward).
+            offsets: (n, H, 153) PD-target offsets per step; H = window + look-ahead (the caller
+                has already cut H at the end of the sequence).
+            window: W <= H, the steps that count as the window (the rest is look-ahead).
+        """
+        n, horizon = offsets.shape[0], offsets.shape[1]
+        if n > self.capacity or not 1 <= window <= horizon:
+            raise ValueError(f"batch of {n} (capacity {self.capacity}), window {window}, horizon {horizon}")
+        before = torch.get_num_threads()
+        torch.set_num_threads(max(1, self.task.torch_threads))
+        try:
+            with torch.no_grad():
+                return self._run(states, counters, frame, direction, offsets, window)
+        finally:
+            torch.set_num_threads(before)
+
+    def _run(self, states, counters, frame, direction, offsets, window) -> BatchOutcome:
+        n, horizon = offsets.shape[0], offsets.shape[1]
+        e = self.capacity
+        ids = np.arange(e)
+        # unused envs repeat candidate 0 (the batch is stepped whole); their results are dropped
+        pad = np.arange(e) % n
+        self.backend.set_state(ids, states[pad], contact_forces=False)
+        ref, term = self.reference, self.task.termination
+        dirs = torch.full((e,), direction, dtype=torch.long)
+        counter = torch.as_tensor(np.asarray(counters)[pad], dtype=torch.long)
+        prev_hinge_vel = self.backend.frame().hinge_vel.reshape(e, -1).clone()
+        total = torch.zeros(e, dtype=torch.float64)
+        alive = torch.ones(e, dtype=torch.bool)          # alive inside the window
+        counting = torch.ones(e, dtype=torch.bool)       # still accumulating cost
+        rule_hit = np.full(e, "", dtype=object)
+        targets_out = np.empty((n, window, offsets.shape[2]))
+        states_out = np.empty((n, window, self.backend.state_dim))
+        contact_out = np.empty((n, window, 2), dtype=bool)
+        step_cost = np.empty((n, window))
+        counters_out = np.empty((n, 2), dtype=np.int64)
+        d = int(direction_index(direction))
+        for k in range(horizon):
+            reached = frame + direction * (k + 1)
+            f = torch.full((e,), reached, dtype=torch.long)
+            targets = ref.hinge[d, reached].reshape(1, -1).double().numpy() + offsets[pad, k]
+            self.backend.step(targets)
+            sim = self.backend.frame()
+            phys = phys_state_from_frame(sim, ref.field)
+            rf = ref.frames(f, dirs)
+            hand_contact = sim.hand_force > self.task.contact_force_threshold
+            counter = T.contact_loss_update(counter, rf.contact, hand_contact)
+            rules = T.step_failures(
+                phys.body_pos, rf.body_pos, ref.world_points(phys.object_pos, phys.object_rot, term.num_object_points),
+                ref.reference_points(f, dirs, term.num_object_points), counter, phys.body_pos[:, 0, 2], term)
+            rules["nonfinite"] = T.physics_failed(sim.finite, phys.body_linvel, phys.body_angvel, term.max_body_speed)
+            failed = torch.stack(list(rules.values())).any(dim=0)
+            hinge_vel = phys.hinge_vel.reshape(e, -1)
+            terms = C.state_terms(phys, rf, phys.body_linvel[:, 0], self.root_velocity[d, reached].expand(e, 3),
+                                  hand_contact, (hinge_vel - prev_hinge_vel) / self.dt, self.masses)
+            step = (C.weighted_sum(terms, self.cost) + C.offset_cost(torch.as_tensor(offsets[pad, k]), self.cost)).double()
+            step = torch.nan_to_num(step, nan=1e9, posinf=1e9)
+            prev_hinge_vel = hinge_vel
+            if k < window:
+                newly = failed & alive
+                for name, hit in rules.items():
+                    rule_hit[(newly & hit).numpy() & (rule_hit == "")] = name
+                alive &= ~failed
+                total += torch.where(alive, step, torch.zeros_like(step))
+                targets_out[:, k] = targets[:n]
+                states_out[:, k] = self.backend.get_state(ids[:n])
+                contact_out[:, k] = hand_contact[:n].numpy()
+                step_cost[:, k] = step[:n].numpy()
+                if k == window - 1:
+                    counters_out[:] = counter[:n].numpy()
+                    counting = alive.clone()
+            else:
+                fail_now = failed & counting
+                total += torch.where(counting & ~failed, self.cost.lookahead_weight * step, torch.zeros_like(step))
+                total += fail_now.double() * self.cost.lookahead_failure
+                counting &= ~failed
+        self.control_steps += e * horizon
+        self.physics_steps += e * horizon * self.substeps
+        return BatchOutcome(
+            cost=total[:n].numpy().copy(), alive=alive[:n].numpy().copy(), failed_rule=rule_hit[:n].copy(),
+            targets=targets_out, states=states_out, hand_contact=contact_out, step_cost=step_cost,
+            counters=counters_out,
+        )
+
+
+def root_velocity_table(reference: Reference) -> torch.Tensor:
+    """(2, T, 3) reference root linear velocity per direction, from central differences of each
+    direction's root targets (one-sided at the ends); backward in the reversed time, so negated."""
+    out = []
+    for d, sign in ((0, 1.0), (1, -1.0)):
+        pos = reference.body_pos[d, :, 0].double().numpy()
+        vel = np.gradient(pos, 1.0 / reference.fps, axis=0) if pos.shape[0] > 1 else np.zeros_like(pos)
+        out.append(sign * vel)
+    return torch.as_tensor(np.stack(out), dtype=torch.float32)

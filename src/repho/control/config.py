@@ -1,0 +1,146 @@
+"""Configuration of the sampling tracker (docs/tracking.md says what each choice does and why).
+
+``TrackerConfig.cpu()`` is the default of ``repho track`` on a 2-core machine; ``paper()`` is the
+same search with more samples (the paper has no sampling tracker: it is our CPU engine under its
+Algorithms 1-3, so "paper" here only means "sized for a bigger machine").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from repho.errors import RephoError
+
+
+@dataclass(frozen=True)
+class OffsetSigmas:
+    """Standard deviation (radians) of the PD-target offsets per joint group
+    (:func:`repho.assets.humanoid.joint_group`); 0 keeps that group on the reference."""
+
+    legs: float = 0.2
+    """Hips, knees, ankles: what keeps the body up and the feet planted."""
+    toes: float = 0.1
+    """Toes."""
+    spine: float = 0.15
+    """Torso, spine, chest."""
+    neck: float = 0.05
+    """Neck and head (little effect on balance; small offsets)."""
+    arms: float = 0.1
+    """Collars, shoulders, elbows: carry the object."""
+    wrists: float = 0.1
+    """Wrists: place the hands on the object."""
+    fingers: float = 0.0
+    """The 30 finger joints follow the reference (their offsets cost samples and buy little)."""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            if getattr(self, f.name) < 0:
+                raise RephoError(f"control config: sigmas.{f.name}: must be >= 0")
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """Weights of the per-step tracking cost (:func:`repho.control.cost.step_cost`). Each term is a
+    squared error; a weight of 1 / s^2 makes an error of s cost 1."""
+
+    pose: float = 100.0
+    """Body joints (SMPL-H 0-21) relative to the root, in the root's own frame, mean squared
+    distance (m^2): the pose without the root's drift (10 cm -> 1)."""
+    body_rotation: float = 2.0
+    """Eq. 2 (E_theta^h): mean squared geodesic angle of the 52 world body orientations."""
+    root_position: float = 50.0
+    """Root (pelvis) world position, squared distance (m^2)."""
+    root_rotation: float = 5.0
+    """Root world orientation, squared geodesic angle (rad^2)."""
+    root_velocity: float = 1.0
+    """Root linear velocity, squared difference ((m/s)^2)."""
+    hands: float = 50.0
+    """Wrists, world positions, mean squared distance (m^2)."""
+    feet: float = 50.0
+    """Ankles and toes, world positions, mean squared distance (m^2): no sliding, no floating."""
+    com: float = 50.0
+    """Horizontal centre of mass (body-mass weighted) against the reference's, squared (m^2):
+    the balance term."""
+    object_position: float = 50.0
+    """Eq. 6 (E_p^o): object position, squared distance (m^2)."""
+    object_rotation: float = 5.0
+    """Eq. 5 (E_theta^o): object orientation, squared geodesic angle (rad^2)."""
+    contact: float = 1.0
+    """Eq. 9 (E_c): per hand whose reference label is 1 and whose sensor reads no object contact."""
+    hand_object_distance: float = 100.0
+    """Eq. 11 (E_d) over the 32 hand joints: (d - d_hat)^2 of the distances to the object
+    surface, mean (m^2): keeps the hands on the object where the reference holds it."""
+    acceleration: float = 1e-5
+    """Eq. 12 (E_h^e): summed absolute hinge accelerations (rad/s^2): smoothness."""
+    offset: float = 0.1
+    """Mean squared PD-target offset (rad^2): prefer the reference's own targets when equal."""
+    lookahead_weight: float = 1.0
+    """Factor on the cost of the look-ahead steps beyond the window."""
+    lookahead_failure: float = 100.0
+    """Added once when an S.6 rule fires in the look-ahead (a failure inside the window drops the
+    candidate)."""
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """The search: elites, windows, samples, refinement, retries (docs/tracking.md)."""
+
+    samples: int = 256
+    """Candidates simulated per refinement round (one batch on all cores)."""
+    elites: int = 16
+    """K: simulator states kept at the end of each window; the next window's candidates start from
+    them round-robin."""
+    window: int = 3
+    """Control steps committed per window."""
+    lookahead: int = 6
+    """Control steps simulated beyond the window, scored but not committed, so that a candidate is
+    not chosen for a state it cannot recover from."""
+    rounds: int = 3
+    """Refinement rounds per window (cross-entropy style): round 1 samples around each elite's
+    previous offsets, later rounds around the best candidates so far."""
+    refine_scale: float = 0.5
+    """Offset standard deviation of each later round, relative to the one before."""
+    knots: int = 2
+    """Offset knots over window + look-ahead; offsets are linear between them (smooth in time)."""
+    sigmas: OffsetSigmas = dataclasses.field(default_factory=OffsetSigmas)
+    """Offset standard deviation per joint group (radians)."""
+    retries: int = 2
+    """When no candidate survives a window: retries with wider offsets and more samples."""
+    retry_sigma_scale: float = 1.75
+    """Offset standard deviation of each retry relative to the one before."""
+    retry_sample_scale: int = 2
+    """Batches of ``samples`` per retry round relative to the one before (2: double)."""
+    max_backtracks: int = 20
+    """Backtracks (one window back, then search again wider) allowed over the whole clip."""
+    cost: CostConfig = dataclasses.field(default_factory=CostConfig)
+    """Weights of the tracking cost."""
+
+    def __post_init__(self) -> None:
+        if min(self.samples, self.elites, self.window, self.rounds, self.knots) < 1:
+            raise RephoError("control config: samples, elites, window, rounds and knots must be >= 1")
+        if self.elites > self.samples:
+            raise RephoError(f"control config: elites: {self.elites} > samples {self.samples}")
+        if self.lookahead < 0 or self.retries < 0 or self.max_backtracks < 0:
+            raise RephoError("control config: lookahead, retries and max_backtracks must be >= 0")
+        if not 0 < self.refine_scale <= 1 or self.retry_sigma_scale < 1 or self.retry_sample_scale < 1:
+            raise RephoError("control config: refine_scale in (0, 1], retry scales >= 1")
+
+    @property
+    def horizon(self) -> int:
+        """Control steps simulated per candidate: window + look-ahead."""
+        return self.window + self.lookahead
+
+    def replace(self, **changes) -> TrackerConfig:
+        """A copy with fields changed (validated)."""
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def cpu(cls) -> TrackerConfig:
+        """256 candidates, 16 elites, 3 rounds: a 128-frame clip in minutes on 2 cores."""
+        return cls()
+
+    @classmethod
+    def paper(cls) -> TrackerConfig:
+        """The same search with 4x the candidates, for a many-core machine."""
+        return cls(samples=1024)

@@ -1,0 +1,95 @@
+"""The sampling tracker's per-step cost, as pure torch functions batched over E candidates.
+
+The cost is a weighted sum of squared tracking errors (:class:`repho.control.config.CostConfig`):
+the task's own reward errors where they exist (Eq. 2, 5, 6, 9, 11, 12 from
+:mod:`repho.task.rewards`) plus what tracking needs on top of them: the pose in the root's own
+frame, root position / orientation / velocity, hands and feet, and the horizontal centre of mass.
+Every term is zero when the simulated state equals the reference (tested), so a candidate's cost
+measures only how far it is from the reference.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from repho.control.config import CostConfig
+from repho.data.skeleton import JOINT_NAMES
+from repho.task import rewards as R
+from repho.task.observations import PhysState, RefFrames
+from repho.task.reference import HAND_JOINTS
+from repho.task.torch_rotations import quat_angle
+
+BODY_JOINTS = 22
+"""SMPL-H joints 0-21: the body without the fingers (the pose term and MPJPE use these)."""
+HAND_JOINT_IDS = (JOINT_NAMES.index("L_Wrist"), JOINT_NAMES.index("R_Wrist"))
+"""Joints of the hands term."""
+FOOT_JOINT_IDS = tuple(JOINT_NAMES.index(n) for n in ("L_Ankle", "R_Ankle", "L_Toe", "R_Toe"))
+"""Joints of the feet term."""
+
+TERMS = ("pose", "body_rotation", "root_position", "root_rotation", "root_velocity", "hands", "feet", "com",
+         "object_position", "object_rotation", "contact", "hand_object_distance", "acceleration")
+"""Names of the state terms of :func:`state_terms` (each a :class:`CostConfig` weight)."""
+
+
+def root_frame_positions(body_pos: torch.Tensor, body_rot: torch.Tensor, joints: int = BODY_JOINTS) -> torch.Tensor:
+    """(E, 52, 3) world positions and (E, 52, 3, 3) rotations -> (E, joints, 3) positions of the
+    first ``joints`` joints relative to the root, in the root's own frame."""
+    rel = body_pos[:, :joints] - body_pos[:, :1]
+    return torch.einsum("eji,ekj->eki", body_rot[:, 0], rel)
+
+
+def mean_squared_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(E, J, 3) x2 -> (E,) mean over J of the squared distance."""
+    return ((a - b) ** 2).sum(dim=-1).mean(dim=-1)
+
+
+def centre_of_mass_xy(body_pos: torch.Tensor, masses: torch.Tensor) -> torch.Tensor:
+    """(E, 52, 3) body positions, (52,) body masses -> (E, 2) mass-weighted horizontal centre
+    (body frame origins, the same on the simulated and the reference side)."""
+    w = masses / masses.sum()
+    return torch.einsum("j,ejk->ek", w, body_pos[..., :2])
+
+
+def state_terms(
+    sim: PhysState, ref: RefFrames, sim_root_vel: torch.Tensor, ref_root_vel: torch.Tensor,
+    hand_contact: torch.Tensor, hinge_acc: torch.Tensor, masses: torch.Tensor,
+) -> dict[str, torch.Tensor]:
+    """Unweighted squared errors of one step, each (E,), keys :data:`TERMS`.
+
+    Args:
+        sim: simulated state after the step.
+        ref: reference at the frame the step reached.
+        sim_root_vel, ref_root_vel: (E, 3) root linear velocities.
+        hand_contact: (E, 2) bool, a hand's sensor reads object contact.
+        hinge_acc: (E, 153) finite-difference hinge accelerations of the step.
+        masses: (52,) body masses (kg) for the centre of mass.
+    """
+    e_theta_o, e_p_o, _ = R.object_errors(sim.object_quat, ref.object_quat, sim.object_pos, ref.object_pos,
+                                          sim.object_linvel, ref.object_linvel)
+    hands = list(HAND_JOINTS)
+    return {
+        "pose": mean_squared_distance(root_frame_positions(sim.body_pos, sim.body_rot),
+                                      root_frame_positions(ref.body_pos, ref.body_rot)),
+        "body_rotation": R.body_rotation_error(sim.body_quat, ref.body_quat, "mean"),
+        "root_position": ((sim.body_pos[:, 0] - ref.body_pos[:, 0]) ** 2).sum(dim=-1),
+        "root_rotation": quat_angle(sim.body_quat[:, 0], ref.body_quat[:, 0]) ** 2,
+        "root_velocity": ((sim_root_vel - ref_root_vel) ** 2).sum(dim=-1),
+        "hands": mean_squared_distance(sim.body_pos[:, list(HAND_JOINT_IDS)], ref.body_pos[:, list(HAND_JOINT_IDS)]),
+        "feet": mean_squared_distance(sim.body_pos[:, list(FOOT_JOINT_IDS)], ref.body_pos[:, list(FOOT_JOINT_IDS)]),
+        "com": ((centre_of_mass_xy(sim.body_pos, masses) - centre_of_mass_xy(ref.body_pos, masses)) ** 2).sum(dim=-1),
+        "object_position": e_p_o,
+        "object_rotation": e_theta_o,
+        "contact": R.hand_contact_error(hand_contact, ref.contact),
+        "hand_object_distance": R.proximity_error(sim.joint_object_distance[:, hands], ref.distance[:, hands], "mean"),
+        "acceleration": hinge_acc.abs().sum(dim=-1),  # Eq. 12
+    }
+
+
+def weighted_sum(terms: dict[str, torch.Tensor], cfg: CostConfig) -> torch.Tensor:
+    """(E,) sum over :data:`TERMS` of weight x term."""
+    return sum(getattr(cfg, name) * terms[name] for name in TERMS)
+
+
+def offset_cost(offsets: torch.Tensor, cfg: CostConfig) -> torch.Tensor:
+    """(E, 153) PD-target offsets of one step -> (E,) weighted mean squared offset."""
+    return cfg.offset * (offsets ** 2).mean(dim=-1)

@@ -1,0 +1,352 @@
+"""The search: windows of control steps, refinement rounds, elites, retries and backtracking.
+
+At a window boundary the search holds K elite simulator states (full state rows) at one reference
+frame. For the window it simulates candidates that start from the elites round-robin
+(:mod:`repho.control.candidates`), their PD targets the reference plus offsets
+(:mod:`repho.control.offsets`): round 1 around each elite's own plan carried over from the last
+window, later rounds around the best candidates so far with smaller offsets (cross-entropy
+method). The K best survivors, over all rounds, become the next boundary's elites. When no
+candidate survives a window, it retries with wider offsets and more samples; when that fails too,
+it backtracks one window and searches it again, wider and with fresh samples, up to
+:attr:`TrackerConfig.max_backtracks` times over the clip; then it gives up and says where and why.
+
+Every random draw comes from a generator seeded by (seed, direction, frame, visit, retry, round,
+batch), so a run is deterministic for a seed and, since the backend is bit-exact for any thread
+count, for any number of threads; :class:`SearchState` holds all that a resumed run needs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from repho.control.candidates import BatchOutcome, CandidateSimulator
+from repho.control.config import TrackerConfig
+from repho.control.offsets import hinge_sigmas, interpolation_matrix, offsets_over_horizon, sample_knots, shifted_mean
+from repho.control.result import TrackResult
+
+START = -1
+"""Node id of the start state."""
+
+
+@dataclass
+class Node:
+    """One committed window of one elite: the steps it simulated and where it came from."""
+
+    parent: int
+    """Node id of the window before (:data:`START` for the first)."""
+    frame: int
+    """Reference frame reached at the window's end."""
+    targets: np.ndarray
+    """(W, 153) PD targets of its steps."""
+    states: np.ndarray
+    """(W, S) state after each step."""
+    hand_contact: np.ndarray
+    """(W, 2) bool hand-object contact after each step."""
+    step_cost: np.ndarray
+    """(W,) cost of each step."""
+    counters: np.ndarray
+    """(2,) S.6 (ii) counters at the end."""
+    knots: np.ndarray
+    """(knots, 153) offset knots of the plan it was chosen with (warm start of the next window)."""
+    horizon: int
+    """Steps that plan spanned (window + look-ahead, cut at the clip's end)."""
+
+
+@dataclass
+class Boundary:
+    """The elites at a window boundary, best first."""
+
+    frame: int
+    """Reference frame of the elite states."""
+    nodes: list[int]
+    """Node ids of the elites (:data:`START` for the start state)."""
+
+
+@dataclass
+class SearchState:
+    """Everything a search needs to continue exactly where it was (saved at window boundaries)."""
+
+    direction: int
+    """+1 forward, -1 backward."""
+    start_frame: int
+    """Reference frame of the start state."""
+    end_frame: int
+    """Last frame to reach (inclusive)."""
+    start_state: np.ndarray
+    """(S,) the start state."""
+    seed: int
+    """Seed of every draw."""
+    nodes: list[Node] = field(default_factory=list)
+    """Every committed window of every elite."""
+    stack: list[Boundary] = field(default_factory=list)
+    """Boundaries from the start to the current one (backtracking pops)."""
+    visits: dict[int, int] = field(default_factory=dict)
+    """Frame -> times the window starting there was searched."""
+    backtracks: int = 0
+    """Backtracks so far."""
+    stopped: str = ""
+    """"" while running; else why it stopped (:data:`END`, a budget, or the failure message)."""
+    control_steps: int = 0
+    """Candidate control steps simulated so far (all runs of this search together)."""
+    physics_steps: int = 0
+    """Physics steps simulated so far."""
+    seconds: float = 0.0
+    """Wall time spent searching so far (all runs of this search together)."""
+    windows: int = 0
+    """Windows searched (committed or not)."""
+
+    @property
+    def frame(self) -> int:
+        """Reference frame of the current boundary."""
+        return self.stack[-1].frame
+
+
+END = "end_of_sequence"
+"""``SearchState.stopped`` when the last frame was reached."""
+BUDGET = "budget"
+"""``SearchState.stopped`` when the time or frame budget ran out first."""
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Shown to the user after each window."""
+
+    frame: int
+    """Reference frame reached."""
+    frames_done: int
+    """Frames tracked so far."""
+    frames_total: int
+    """Frames to track."""
+    elites: int
+    """Elites alive at the boundary."""
+    samples_per_s: float
+    """Candidate control steps per second over the run."""
+    seconds: float
+    """Wall time so far."""
+    backtracks: int
+    """Backtracks so far."""
+
+
+@dataclass(frozen=True)
+class _Pool:
+    """The best survivors of a window so far, best first (at most K)."""
+
+    cost: np.ndarray
+    elite: np.ndarray
+    knots: np.ndarray
+    outcome: BatchOutcome
+    index: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.cost.shape[0])
+
+
+def new_search(start_state: np.ndarray, start_frame: int, end_frame: int, direction: int, seed: int) -> SearchState:
+    """A search at its start: one elite, the start state."""
+    if direction not in (1, -1):
+        raise ValueError(f"direction must be +1 or -1, got {direction}")
+    if (end_frame - start_frame) * direction < 0:
+        raise ValueError(f"end frame {end_frame} lies behind start frame {start_frame} for direction {direction}")
+    return SearchState(direction=direction, start_frame=int(start_frame), end_frame=int(end_frame),
+                       start_state=np.asarray(start_state, dtype=np.float64).copy(), seed=int(seed),
+                       stack=[Boundary(int(start_frame), [START])])
+
+
+class SamplingTracker:
+    """Runs a :class:`SearchState` forward with a :class:`CandidateSimulator`."""
+
+    def __init__(self, simulator: CandidateSimulator, cfg: TrackerConfig) -> None:
+        self.sim = simulator
+        self.cfg = cfg
+        self.sigma = hinge_sigmas(cfg.sigmas)
+
+    # ------------------------------------------------------------------------------ driving
+    def run(self, state: SearchState, budget_s: float | None = None, max_frames: int | None = None,
+            on_window: Callable[[SearchState], None] | None = None,
+            on_progress: Callable[[Progress], None] | None = None) -> SearchState:
+        """Search until the end frame, a failure, or the budget (seconds of this call; frames
+        tracked in all). ``on_window`` is called at each new boundary (checkpointing)."""
+        started = time.perf_counter()
+        base_seconds = state.seconds
+        steps_before = state.control_steps
+        total = abs(state.end_frame - state.start_frame)
+        while not state.stopped:
+            done = abs(state.frame - state.start_frame)
+            if state.frame == state.end_frame:
+                state.stopped = END
+                break
+            elapsed = time.perf_counter() - started
+            if (budget_s is not None and elapsed >= budget_s) or (max_frames is not None and done >= max_frames):
+                state.stopped = BUDGET
+                break
+            self.window(state)
+            state.seconds = base_seconds + (time.perf_counter() - started)
+            if on_window is not None:
+                on_window(state)
+            if on_progress is not None:
+                rate = (state.control_steps - steps_before) / max(time.perf_counter() - started, 1e-9)
+                on_progress(Progress(state.frame, abs(state.frame - state.start_frame), total,
+                                     len(state.stack[-1].nodes), rate, state.seconds, state.backtracks))
+        state.seconds = base_seconds + (time.perf_counter() - started)
+        return state
+
+    def window(self, state: SearchState) -> None:
+        """Search the window at the current boundary once: commit it, backtrack, or stop."""
+        boundary = state.stack[-1]
+        f = boundary.frame
+        visit = state.visits.get(f, 0)
+        first_level = min(visit, self.cfg.retries)
+        deaths: dict[str, int] = {}
+        pool = None
+        for level in range(first_level, self.cfg.retries + 1):
+            pool = self._search(state, boundary, visit, level, deaths)
+            if pool is not None:
+                break
+        # the state changes only from here on, so an interrupt above leaves it at the boundary
+        state.visits[f] = visit + 1
+        state.windows += 1
+        if pool is not None:
+            self._commit(state, boundary, pool)
+            return
+        if state.backtracks < self.cfg.max_backtracks and len(state.stack) > 1:
+            state.stack.pop()
+            state.backtracks += 1
+            return
+        why = ", ".join(f"{rule} {count}" for rule, count in sorted(deaths.items(), key=lambda kv: -kv[1]))
+        state.stopped = (f"no candidate survived the window after frame {f} "
+                         f"({self.cfg.retries + 1 - first_level} tries, {state.backtracks} backtracks used; "
+                         f"candidates failed by: {why or 'none simulated'})")
+
+    # ------------------------------------------------------------------------------ one window
+    def _elites(self, state: SearchState, boundary: Boundary) -> tuple[np.ndarray, np.ndarray, list[Node | None]]:
+        states, counters, nodes = [], [], []
+        for nid in boundary.nodes:
+            if nid == START:
+                states.append(state.start_state)
+                counters.append(np.zeros(2, dtype=np.int64))
+                nodes.append(None)
+            else:
+                node = state.nodes[nid]
+                states.append(node.states[-1])
+                counters.append(node.counters)
+                nodes.append(node)
+        return np.stack(states), np.stack(counters), nodes
+
+    def _search(self, state: SearchState, boundary: Boundary, visit: int, level: int,
+                deaths: dict[str, int]) -> _Pool | None:
+        """One try at a window (``level`` 0 = first, then wider); the best survivors or None.
+        Changes nothing in ``state`` but its step counters."""
+        cfg = self.cfg
+        f, direction = boundary.frame, state.direction
+        remaining = abs(state.end_frame - f)
+        window = min(cfg.window, remaining)
+        horizon = min(cfg.horizon, remaining)
+        weights = interpolation_matrix(cfg.knots, horizon)
+        elite_states, elite_counters, elite_nodes = self._elites(state, boundary)
+        warm = np.stack([
+            np.zeros((cfg.knots, self.sigma.size)) if node is None
+            else shifted_mean(node.knots[None], interpolation_matrix(cfg.knots, node.horizon), node.states.shape[0],
+                              weights)[0]
+            for node in elite_nodes
+        ])
+        sigma = self.sigma * cfg.retry_sigma_scale ** level
+        batches = cfg.retry_sample_scale ** level
+        n = cfg.samples
+        steps_before, physics_before = self.sim.control_steps, self.sim.physics_steps
+        pool: _Pool | None = None
+        for rnd in range(cfg.rounds):
+            for b in range(batches):
+                rng = np.random.default_rng([state.seed, (1 - direction) // 2, f, visit, level, rnd, b])
+                if rnd == 0 or pool is None or pool.size == 0:
+                    elite = np.arange(n) % len(elite_nodes)
+                    mean = warm[elite]
+                    noise_scale = np.ones((n, 1, 1))
+                    if b == 0:
+                        noise_scale[: len(elite_nodes)] = 0.0  # each elite's own plan, unperturbed
+                else:
+                    parent = np.arange(n) % pool.size
+                    elite = pool.elite[parent]
+                    mean = pool.knots[parent]
+                    noise_scale = np.ones((n, 1, 1))
+                knots = sample_knots(rng, mean, sigma * cfg.refine_scale ** rnd * noise_scale)
+                out = self.sim.run(elite_states[elite], elite_counters[elite], f, direction,
+                                   offsets_over_horizon(knots, weights), window)
+                for rule in out.failed_rule[~out.alive]:
+                    deaths[rule] = deaths.get(rule, 0) + 1
+                pool = _merge(pool, out, elite, knots, cfg.elites)
+        state.control_steps += self.sim.control_steps - steps_before
+        state.physics_steps += self.sim.physics_steps - physics_before
+        return pool if pool is not None and pool.size > 0 else None
+
+    def _commit(self, state: SearchState, boundary: Boundary, pool: _Pool) -> None:
+        out, ids = pool.outcome, []
+        horizon = min(self.cfg.horizon, abs(state.end_frame - boundary.frame))
+        for i in range(pool.size):
+            parent = boundary.nodes[int(pool.elite[i])]
+            state.nodes.append(Node(
+                parent=parent, frame=boundary.frame + state.direction * out.targets.shape[1],
+                targets=out.targets[i], states=out.states[i], hand_contact=out.hand_contact[i],
+                step_cost=out.step_cost[i], counters=out.counters[i], knots=pool.knots[i], horizon=horizon,
+            ))
+            ids.append(len(state.nodes) - 1)
+        state.stack.append(Boundary(boundary.frame + state.direction * out.targets.shape[1], ids))
+
+
+def _merge(pool: _Pool | None, out: BatchOutcome, elite: np.ndarray, knots: np.ndarray, keep: int) -> _Pool:
+    """The ``keep`` lowest-cost living candidates of ``pool`` and ``out`` (ties: earlier first)."""
+    alive = np.flatnonzero(out.alive)
+    new = _Pool(cost=out.cost[alive], elite=elite[alive], knots=knots[alive], outcome=_rows(out, alive), index=alive)
+    if pool is not None:
+        new = _Pool(cost=np.concatenate([pool.cost, new.cost]), elite=np.concatenate([pool.elite, new.elite]),
+                    knots=np.concatenate([pool.knots, new.knots]), outcome=_concat(pool.outcome, new.outcome),
+                    index=np.concatenate([pool.index, new.index]))
+    order = np.argsort(new.cost, kind="stable")[:keep]
+    return _Pool(cost=new.cost[order], elite=new.elite[order], knots=new.knots[order],
+                 outcome=_rows(new.outcome, order), index=new.index[order])
+
+
+def _rows(out: BatchOutcome, idx: np.ndarray) -> BatchOutcome:
+    return BatchOutcome(cost=out.cost[idx], alive=out.alive[idx], failed_rule=out.failed_rule[idx],
+                        targets=out.targets[idx], states=out.states[idx], hand_contact=out.hand_contact[idx],
+                        step_cost=out.step_cost[idx], counters=out.counters[idx])
+
+
+def _concat(a: BatchOutcome, b: BatchOutcome) -> BatchOutcome:
+    return BatchOutcome(**{name: np.concatenate([getattr(a, name), getattr(b, name)])
+                           for name in ("cost", "alive", "failed_rule", "targets", "states", "hand_contact",
+                                        "step_cost", "counters")})
+
+
+def result_of(state: SearchState) -> TrackResult:
+    """The best elite's trajectory from the start to the current boundary."""
+    chain: list[Node] = []
+    nid = state.stack[-1].nodes[0]
+    while nid != START:
+        chain.append(state.nodes[nid])
+        nid = chain[-1].parent
+    chain.reverse()
+    s_dim = state.start_state.shape[0]
+    steps = sum(node.targets.shape[0] for node in chain)
+    frames = state.start_frame + state.direction * np.arange(steps + 1)
+    return TrackResult(
+        direction=state.direction,
+        frames=frames,
+        states=np.concatenate([state.start_state[None]] + [n.states for n in chain]) if chain
+        else state.start_state[None].copy(),
+        targets=np.concatenate([n.targets for n in chain]) if chain else np.zeros((0, 153)),
+        hand_contact=np.concatenate([np.zeros((1, 2), dtype=bool)] + [n.hand_contact for n in chain]),
+        step_cost=np.concatenate([np.zeros(1)] + [n.step_cost for n in chain]),
+        finished=state.stopped == END,
+        stopped=state.stopped,
+        seed=state.seed,
+        control_steps=state.control_steps,
+        physics_steps=state.physics_steps,
+        seconds=state.seconds,
+        backtracks=state.backtracks,
+        state_dim=s_dim,
+    )

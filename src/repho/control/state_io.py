@@ -1,0 +1,84 @@
+"""A :class:`repho.control.search.SearchState` as one ``.npz`` of plain arrays (no pickle), so a
+search saved at a window boundary continues to the same result after Ctrl-C or kill -9."""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from repho.control.search import Boundary, Node, SearchState
+from repho.errors import input_error
+from repho.utils.atomic import atomic_path
+
+SCHEMA = "repho.search_state/1"
+"""Schema string stored in the file."""
+
+_NODE_STEP_FIELDS = ("targets", "states", "hand_contact", "step_cost")
+
+
+def save_search_state(state: SearchState, path: Path) -> Path:
+    """Write ``state`` atomically to ``path``."""
+    nodes = state.nodes
+    steps = np.array([n.targets.shape[0] for n in nodes], dtype=np.int64)
+    s_dim = state.start_state.shape[0]
+    arrays = {
+        "node_parent": np.array([n.parent for n in nodes], dtype=np.int64),
+        "node_frame": np.array([n.frame for n in nodes], dtype=np.int64),
+        "node_steps": steps,
+        "node_horizon": np.array([n.horizon for n in nodes], dtype=np.int64),
+        "node_counters": np.array([n.counters for n in nodes], dtype=np.int64).reshape(-1, 2),
+        "node_knots": np.stack([n.knots for n in nodes]) if nodes else np.zeros((0, 1, 153)),
+        "targets": np.concatenate([n.targets for n in nodes]) if nodes else np.zeros((0, 153)),
+        "states": np.concatenate([n.states for n in nodes]) if nodes else np.zeros((0, s_dim)),
+        "hand_contact": np.concatenate([n.hand_contact for n in nodes]) if nodes else np.zeros((0, 2), dtype=bool),
+        "step_cost": np.concatenate([n.step_cost for n in nodes]) if nodes else np.zeros(0),
+        "stack_frame": np.array([b.frame for b in state.stack], dtype=np.int64),
+        "stack_size": np.array([len(b.nodes) for b in state.stack], dtype=np.int64),
+        "stack_nodes": np.array([i for b in state.stack for i in b.nodes], dtype=np.int64),
+        "visit_frame": np.array(sorted(state.visits), dtype=np.int64),
+        "visit_count": np.array([state.visits[f] for f in sorted(state.visits)], dtype=np.int64),
+        "start_state": state.start_state,
+    }
+    meta = {
+        "schema": SCHEMA, "direction": state.direction, "start_frame": state.start_frame,
+        "end_frame": state.end_frame, "seed": state.seed, "backtracks": state.backtracks, "stopped": state.stopped,
+        "control_steps": state.control_steps, "physics_steps": state.physics_steps, "seconds": state.seconds,
+        "windows": state.windows,
+    }
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+    return Path(path)
+
+
+def load_search_state(path: Path) -> SearchState:
+    """Read a file written by :func:`save_search_state`; a bad file raises RephoError naming it."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        meta = json.loads(str(data.pop("meta")))
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        raise input_error(path, None, f"unreadable search state ({exc})") from None
+    if meta.get("schema") != SCHEMA:
+        raise input_error(path, "schema", f"expected {SCHEMA!r}, got {meta.get('schema')!r}")
+    cuts = np.concatenate([[0], np.cumsum(data["node_steps"])])
+    nodes = []
+    for i in range(len(data["node_parent"])):
+        a, b = int(cuts[i]), int(cuts[i + 1])
+        step = {name: data[name][a:b].copy() for name in _NODE_STEP_FIELDS}
+        nodes.append(Node(parent=int(data["node_parent"][i]), frame=int(data["node_frame"][i]),
+                          counters=data["node_counters"][i].copy(), knots=data["node_knots"][i].copy(),
+                          horizon=int(data["node_horizon"][i]), **step))
+    bounds = np.concatenate([[0], np.cumsum(data["stack_size"])])
+    stack = [Boundary(int(f), [int(x) for x in data["stack_nodes"][bounds[i]:bounds[i + 1]]])
+             for i, f in enumerate(data["stack_frame"])]
+    return SearchState(
+        direction=int(meta["direction"]), start_frame=int(meta["start_frame"]), end_frame=int(meta["end_frame"]),
+        start_state=data["start_state"].copy(), seed=int(meta["seed"]), nodes=nodes, stack=stack,
+        visits={int(f): int(c) for f, c in zip(data["visit_frame"], data["visit_count"])},
+        backtracks=int(meta["backtracks"]), stopped=str(meta["stopped"]), control_steps=int(meta["control_steps"]),
+        physics_steps=int(meta["physics_steps"]), seconds=float(meta["seconds"]), windows=int(meta["windows"]),
+    )

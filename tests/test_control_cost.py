@@ -1,0 +1,85 @@
+"""The tracking cost: zero on the reference's own state, each term reacting to its own error."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from repho.control import cost as C
+from repho.control.config import CostConfig
+from repho.task.observations import PhysState, RefFrames
+from repho.task.torch_rotations import quat_to_matrix
+
+
+def _ref(e: int = 3, seed: int = 0) -> RefFrames:
+    g = torch.Generator().manual_seed(seed)
+    quat = torch.nn.functional.normalize(torch.randn(e, 52, 4, generator=g), dim=-1)
+    oq = torch.nn.functional.normalize(torch.randn(e, 4, generator=g), dim=-1)
+    return RefFrames(
+        body_pos=torch.randn(e, 52, 3, generator=g), body_quat=quat, body_rot=quat_to_matrix(quat),
+        hinge=torch.randn(e, 51, 3, generator=g), object_pos=torch.randn(e, 3, generator=g), object_quat=oq,
+        object_rot=quat_to_matrix(oq), object_linvel=torch.randn(e, 3, generator=g),
+        distance=torch.rand(e, 52, generator=g), contact=torch.tensor([[True, False]] * e),
+    )
+
+
+def _sim_like(ref: RefFrames, **changes) -> PhysState:
+    e = ref.body_pos.shape[0]
+    fields = dict(
+        body_pos=ref.body_pos.clone(), body_quat=ref.body_quat.clone(), body_rot=ref.body_rot.clone(),
+        body_linvel=torch.zeros(e, 52, 3), body_angvel=torch.zeros(e, 52, 3), hinge_pos=ref.hinge.clone(),
+        hinge_vel=torch.zeros(e, 51, 3), object_pos=ref.object_pos.clone(), object_quat=ref.object_quat.clone(),
+        object_rot=ref.object_rot.clone(), object_linvel=ref.object_linvel.clone(), object_angvel=torch.zeros(e, 3),
+        hand_force=torch.zeros(e, 2), joint_object_distance=ref.distance.clone(),
+    )
+    fields.update(changes)
+    return PhysState(**fields)
+
+
+def _terms(sim, ref, contact=None, root_vel=None):
+    e = ref.body_pos.shape[0]
+    rv = torch.zeros(e, 3) if root_vel is None else root_vel
+    hc = ref.contact.clone() if contact is None else contact
+    return C.state_terms(sim, ref, rv, torch.zeros(e, 3), hc, torch.zeros(e, 153), torch.ones(52))
+
+
+def test_every_term_is_zero_on_the_reference_state():
+    ref = _ref()
+    terms = _terms(_sim_like(ref), ref)
+    assert set(terms) == set(C.TERMS)
+    for name, value in terms.items():
+        assert torch.allclose(value, torch.zeros_like(value), atol=1e-5), name
+    assert torch.allclose(C.weighted_sum(terms, CostConfig()), torch.zeros(3), atol=1e-4)
+
+
+def test_a_root_shift_costs_root_position_but_not_pose():
+    ref = _ref()
+    shift = torch.tensor([0.1, 0.0, 0.0])
+    terms = _terms(_sim_like(ref, body_pos=ref.body_pos + shift), ref)
+    assert torch.allclose(terms["root_position"], torch.full((3,), 0.01), atol=1e-6)
+    assert torch.allclose(terms["pose"], torch.zeros(3), atol=1e-6)
+    assert (terms["hands"] > 0.009).all() and (terms["feet"] > 0.009).all()
+
+
+def test_pose_term_is_invariant_to_turning_the_whole_body():
+    ref = _ref(e=1)
+    angle = 0.7
+    turn = torch.tensor([[math.cos(angle), -math.sin(angle), 0.0], [math.sin(angle), math.cos(angle), 0.0], [0, 0, 1.0]])
+    pos = ref.body_pos @ turn.T
+    rot = turn @ ref.body_rot
+    terms = _terms(_sim_like(ref, body_pos=pos, body_rot=rot), ref)
+    assert terms["pose"].item() < 1e-9
+
+
+def test_missing_required_contact_costs_one_per_hand():
+    ref = _ref()
+    none = torch.zeros(3, 2, dtype=torch.bool)
+    terms = _terms(_sim_like(ref), ref, contact=none)
+    assert torch.equal(terms["contact"], torch.ones(3))
+
+
+def test_offset_cost_is_the_weighted_mean_square():
+    cfg = CostConfig(offset=2.0)
+    off = torch.full((2, 153), 0.1)
+    assert torch.allclose(C.offset_cost(off, cfg), torch.full((2,), 0.02))

@@ -1,0 +1,147 @@
+"""The sampling tracker on a few frames of the built-in example: it tracks, it is exact, it resumes."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import numpy as np
+import pytest
+
+from repho.assets.scene import build_scene
+from repho.control.candidates import BatchOutcome, CandidateSimulator
+from repho.control.config import TrackerConfig
+from repho.control.result import replay_controls
+from repho.control.search import END, SamplingTracker, _merge, new_search, result_of
+from repho.control.state_io import load_search_state, save_search_state
+from repho.data.example import generate_example
+from repho.presets import resolve
+from repho.sim.config import SimConfig
+from repho.sim.factory import make_backend
+from repho.task.reference import StateTargets, build_reference
+
+FRAMES = 10
+SMALL = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=2)
+
+
+@functools.lru_cache(maxsize=1)
+def _problem():
+    cfg = resolve("cpu")
+    seq = generate_example().slice(0, FRAMES)
+    scene = build_scene(seq, cfg.scene)
+    return cfg, seq, scene, build_reference(seq, scene, cfg.task)
+
+
+def _tracker(tc: TrackerConfig = SMALL, threads: int = 0, task=None):
+    cfg, seq, scene, ref = _problem()
+    backend = make_backend(scene, tc.samples, SimConfig(num_threads=threads))
+    masses = scene.model.body_mass[np.asarray(scene.joint_body)]
+    sim = CandidateSimulator(backend, ref, task or cfg.task, tc.cost, masses, cfg.sim.substeps)
+    return SamplingTracker(sim, tc), backend
+
+
+def _start(direction=1, seed=0):
+    _, seq, _, ref = _problem()
+    start, end = (0, FRAMES - 1) if direction == 1 else (FRAMES - 1, 0)
+    return new_search(ref.kinematic_states(np.array([start]), direction)[0], start, end, direction, seed)
+
+
+@functools.lru_cache(maxsize=None)
+def _tracked(direction=1, seed=0, threads=0):
+    tracker, backend = _tracker(threads=threads)
+    try:
+        state = tracker.run(_start(direction, seed))
+    finally:
+        backend.close()
+    return result_of(state)
+
+
+@pytest.mark.parametrize("direction", [1, -1])
+def test_tracks_a_short_clip_to_its_end_in_both_directions(direction):
+    r = _tracked(direction)
+    assert r.finished and r.stopped == END
+    assert r.frames[0] == (0 if direction == 1 else FRAMES - 1) and r.frames[-1] == (FRAMES - 1 if direction == 1 else 0)
+    assert r.states.shape[0] == FRAMES and r.targets.shape == (FRAMES - 1, 153)
+    _, _, scene, ref = _problem()
+    got = StateTargets(scene)(r.states)
+    d = 0 if direction == 1 else 1
+    err = np.linalg.norm(got.body_pos[:, :22] - ref.body_pos[d, r.frames, :22].numpy(), axis=-1).mean()
+    assert err < 0.1  # metres; S.6 (iv) allows 0.5
+
+
+def test_open_loop_replay_reproduces_the_trajectory_bit_exactly():
+    r = _tracked()
+    _, _, scene, _ = _problem()
+    backend = make_backend(scene, 1, SimConfig())
+    try:
+        states = replay_controls(backend, r.states[0], r.targets)
+    finally:
+        backend.close()
+    np.testing.assert_array_equal(states, r.states)
+
+
+def test_same_seed_same_result_with_one_and_two_threads():
+    one, two = _tracked(threads=1), _tracked(threads=2)
+    np.testing.assert_array_equal(one.states, two.states)
+    np.testing.assert_array_equal(one.targets, two.targets)
+    other = _tracked(seed=1)
+    assert not np.array_equal(other.targets, one.targets)
+
+
+def test_resume_from_a_saved_boundary_gives_the_uninterrupted_result(tmp_path):
+    tracker, backend = _tracker()
+    try:
+        state = tracker.run(_start(), max_frames=4)  # "interrupted" after two windows
+        assert not state.stopped == END
+        path = save_search_state(state, tmp_path / "search_state.npz")
+    finally:
+        backend.close()
+    tracker, backend = _tracker()  # a fresh process would build everything anew
+    try:
+        resumed = load_search_state(path)
+        resumed.stopped = ""
+        resumed = tracker.run(resumed)
+    finally:
+        backend.close()
+    r = result_of(resumed)
+    np.testing.assert_array_equal(r.states, _tracked().states)
+    np.testing.assert_array_equal(r.targets, _tracked().targets)
+
+
+def test_a_candidate_that_trips_an_s6_rule_is_never_kept():
+    out = BatchOutcome(cost=np.array([0.0, 1.0, 2.0, 3.0]), alive=np.array([False, True, False, True]),
+                       failed_rule=np.array(["joints", "", "object", ""], dtype=object),
+                       targets=np.zeros((4, 1, 153)), states=np.zeros((4, 1, 5)), hand_contact=np.zeros((4, 1, 2), bool),
+                       step_cost=np.zeros((4, 1)), counters=np.zeros((4, 2), int))
+    pool = _merge(None, out, np.arange(4), np.zeros((4, 2, 153)), keep=4)
+    assert pool.size == 2 and list(pool.cost) == [1.0, 3.0]
+
+
+def test_tight_s6_rules_hold_on_every_chosen_state():
+    """With S.6 (iv) tightened to 6 cm, every committed frame keeps the joints within it."""
+    cfg, _, scene, ref = _problem()
+    term = dataclasses.replace(cfg.task.termination, joints_threshold=0.06)
+    task = dataclasses.replace(cfg.task, termination=term)
+    tracker, backend = _tracker(SMALL.replace(max_backtracks=2), task=task)
+    try:
+        r = result_of(tracker.run(_start()))
+    finally:
+        backend.close()
+    got = StateTargets(scene)(r.states[1:])
+    dist = np.linalg.norm(got.body_pos - ref.body_pos[0, r.frames[1:]].numpy(), axis=-1).mean(axis=-1)
+    assert len(dist) > 0 and (dist <= 0.06).all()
+
+
+def test_an_impossible_window_stops_with_a_clear_reason():
+    cfg, _, _, _ = _problem()
+    term = dataclasses.replace(cfg.task.termination, joints_threshold=1e-4)  # nothing can stay that close
+    task = dataclasses.replace(cfg.task, termination=term)
+    tracker, backend = _tracker(SMALL.replace(retries=1, max_backtracks=1), task=task)
+    try:
+        state = tracker.run(_start())
+    finally:
+        backend.close()
+    assert state.stopped.startswith("no candidate survived the window after frame 0")
+    assert "joints" in state.stopped
+    r = result_of(state)
+    assert not r.finished and r.states.shape[0] == 1
