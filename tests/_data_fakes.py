@@ -11,8 +11,10 @@ import torch
 import trimesh
 from scipy.spatial.transform import Rotation
 
+from repho.data.body_model import SMPL_TO_REPHO
 from repho.data.default_skeleton import DEFAULT_SKELETON_OFFSETS
 from repho.data.kinematics import forward_kinematics
+from repho.data.rest_pose import rotate_rest_frame
 from repho.data.skeleton import JOINT_NAMES, PARENTS, depth_first_order
 
 MJCF_ORDER = depth_first_order()
@@ -115,10 +117,20 @@ BALL_URDF = """<?xml version="1.0"?>
 """
 
 
+PHYSHOI_OFFSETS = rotate_rest_frame(DEFAULT_SKELETON_OFFSETS, np.zeros((1, 52, 3)), SMPL_TO_REPHO.T)[0]
+"""The default skeleton in the SMPL-X body frame (y up, facing +z), as PhysHOI's humanoid is written."""
+
+
+def y_up_motion(m: dict) -> dict:
+    """``m`` with its rotations posing :data:`PHYSHOI_OFFSETS` (same body positions)."""
+    return dict(m, joint_rot=rotate_rest_frame(DEFAULT_SKELETON_OFFSETS, m["joint_rot"], SMPL_TO_REPHO.T)[1])
+
+
 def physhoi_root(root: Path, clip: str = "toss", t: int = 12) -> tuple[Path, dict]:
-    """``root/smplx_capsule.xml``, ``root/ball.urdf``, ``root/<clip>.pt``."""
+    """``root/smplx_capsule.xml``, ``root/ball.urdf``, ``root/<clip>.pt``, written like PhysHOI's in
+    the SMPL-X body frame; the returned motion ``m`` is the z-up one whose body positions they store."""
     root.mkdir(parents=True, exist_ok=True)
-    write_mjcf(root / "smplx_capsule.xml")
+    write_mjcf(root / "smplx_capsule.xml", PHYSHOI_OFFSETS)
     (root / "ball.urdf").write_text(BALL_URDF)
     m = fake_motion(t)
-    return save_tensor(root / f"{clip}.pt", physhoi_tensor(m)), m
+    return save_tensor(root / f"{clip}.pt", physhoi_tensor(y_up_motion(m))), m

@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _data_fakes import physhoi_root, physhoi_tensor, save_tensor
+from _data_fakes import physhoi_root, physhoi_tensor, save_tensor, y_up_motion
 from repho.data.kinematics import forward_kinematics
 from repho.data.loaders.physhoi import ball_radius
 from repho.data.loaders.registry import load_sequence
@@ -30,7 +30,7 @@ def test_generated_clip(tmp_path):
 
 def test_rotations_corrected_to_positions(tmp_path):
     path, m = physhoi_root(tmp_path)
-    x = physhoi_tensor(m)
+    x = physhoi_tensor(y_up_motion(m))
     x[:, 9:162] += 0.05  # stored rotations that miss the stored positions
     save_tensor(path, x)
     loaded = load_sequence(path)
@@ -71,3 +71,27 @@ def test_shared_clips(clip):
     # toss: every bone matches the humanoid; backdribble: its pelvis is refitted, one ankle bone is 1 cm off
     assert gap[:, 1:].max() < (1e-5 if clip == "toss" else 0.03)
     assert not seq.contact[raw[:, 330] < 0.5].any()
+
+
+CLIPS = ("backdribble", "backspin", "changeleg", "fingerspin", "pass", "rebound", "toss", "walkpick")
+"""The PhysHOI BallPlay clips of ../shared/data/physhoi_ballplay."""
+
+
+@needs_shared
+@pytest.mark.parametrize("clip", CLIPS)
+def test_shared_clips_turned_z_up_keep_world_joints(clip):
+    from repho.data.loaders.physhoi import pose_in_humanoid_frame
+    from repho.data.loaders.pt_tensor import drop_zero_frames, read_tensor
+    from repho.data.mjcf_skeleton import load_mjcf_skeleton
+    from repho.data.rest_pose import upright_problem
+
+    path = SHARED / "physhoi_ballplay" / f"{clip}.pt"
+    seq = load_sequence(path).sequence
+    skel = load_mjcf_skeleton(SHARED / "physhoi_ballplay" / "smplx_capsule.xml")
+    assert upright_problem(skel.offsets) is not None  # the file is written y-up
+    assert upright_problem(seq.skeleton_offsets) is None
+    data = drop_zero_frames(read_tensor(path), slice(0, 330), [], path)
+    root_pos, joint_rot, _ = pose_in_humanoid_frame(path, data, skel, [])
+    before = forward_kinematics(root_pos, joint_rot, skel.offsets)[0]  # the y-up skeleton the loader used to keep
+    np.testing.assert_allclose(seq.joint_positions(), before, atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(seq.skeleton_offsets, axis=1), np.linalg.norm(skel.offsets, axis=1), atol=1e-12)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from repho.data.rest_pose import upright_problem
 from repho.data.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
 from repho.errors import RephoError, input_error
 from repho.utils.atomic import atomic_path
@@ -46,7 +47,8 @@ class HOISequence:
     fps: float
     """Frames per second (> 0)."""
     skeleton_offsets: np.ndarray
-    """(52, 3) rest-pose offset of each joint from its parent, metres, world axes (row 0 = 0)."""
+    """(52, 3) rest-pose offset of each joint from its parent, metres, world axes (row 0 = 0); the
+    rest pose must stand upright along +z (:func:`repho.data.rest_pose.upright_problem`)."""
     root_pos: np.ndarray
     """(T, 3) pelvis joint position in world."""
     joint_rot: np.ndarray
@@ -121,7 +123,8 @@ def _fail(seq_or_path, key: str, problem: str) -> RephoError:
 
 
 def validate(seq: HOISequence) -> None:
-    """Check shapes, frame counts, finiteness, rotations and the mesh; raise RephoError on a problem."""
+    """Check shapes, frame counts, finiteness, an upright rest pose, rotations and the mesh; raise
+    RephoError on a problem."""
     if tuple(seq.joint_names) != JOINT_NAMES:
         raise _fail(seq, "joint_names", "must be the 52 SMPL-H joint names in SMPL-H order")
     if tuple(int(p) for p in seq.parents) != PARENTS:
@@ -162,6 +165,9 @@ def validate(seq: HOISequence) -> None:
             raise _fail(seq, key, f"non-finite value at index {tuple(int(i) for i in bad)}")
     if t is None or t < 2:
         raise _fail(seq, "root_pos", f"needs at least 2 frames, got {t}")
+    upright = upright_problem(seq.skeleton_offsets)
+    if upright is not None:
+        raise _fail(seq, "skeleton_offsets", upright)
     for key in ("contact", "valid"):
         arr = getattr(seq, key)
         if arr is not None and arr.dtype != np.bool_:

@@ -15,9 +15,9 @@ humanoid ``smplx_capsule.xml``:
 
 What we found about the README's "FK lands 5-10 cm off" (checked on all 8 reference clips):
 
-- ``smplx_capsule.xml`` is right: its body offsets are written in the SMPL-X (y-up) frame, which is
-  fine since the root rotation carries the y-up -> z-up turn, and every stored bone length equals
-  the file's offset length to 1e-7 m.
+- ``smplx_capsule.xml`` is right: its body offsets are written in the SMPL-X body frame (y up,
+  facing +z, left +x), the root rotation carries the y-up -> z-up turn, and every stored bone
+  length equals the file's offset length to 1e-7 m.
 - The exponential map is the right reading: every alternative (intrinsic or extrinsic XYZ/ZYX
   hinge angles, permuted or sign-flipped components, world-side composition) fits worse, e.g. on
   ``toss`` the chest->left-wrist chain is 15 deg off with exp-map but 11-33 deg with Euler orders
@@ -40,6 +40,12 @@ positions (the quantity PhysHOI tracks) to float precision (1e-6 m; 0.6 cm in ``
 ``backdribble``, whose bones do not all match); the size of the correction is reported as a
 warning. The root position is refitted from the pelvis's children.
 
+Rest frame: ``repho.hoi/1`` wants the rest pose z-up with every joint frame aligned with the world,
+so the fitted skeleton is turned by the SMPL y-up -> repho z-up change
+(:data:`repho.data.body_model.SMPL_TO_REPHO`, ``C``) with
+:func:`repho.data.rest_pose.rotate_rest_frame`: offsets ``C o_j``, local rotations ``C R_j C^T``,
+root ``R_0 C^T``; every world joint position stays the same (to 1e-12 m).
+
 Hand contact: column 330 says the ball touches a hand but not which. A hand is labelled in contact
 on a frame where column 330 is 1 and some of its joints (wrist + fingers) is within
 :data:`SIDE_DISTANCE` of the ball surface; frames of column 330 with neither hand that close get no
@@ -58,13 +64,16 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from repho.data.body_model import SMPL_TO_REPHO
 from repho.data.contact import hand_contact_labels
 from repho.data.kinematics import forward_kinematics
 from repho.data.loaders.interact import find_humanoid
 from repho.data.loaders.pt_tensor import check_finite, drop_zero_frames, find_beside, read_tensor, tensor_columns
 from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, register
 from repho.data.mesh import icosphere, load_mesh
+from repho.data.mjcf_skeleton import MjcfSkeleton
 from repho.data.position_fit import fit_rotations_to_positions
+from repho.data.rest_pose import rotate_rest_frame
 from repho.data.rotations import axis_angle_to_matrix, rotation_angle_between
 from repho.data.sequence import HOISequence
 from repho.data.skeleton import LEFT_HAND, NUM_JOINTS, PARENTS, RIGHT_HAND
@@ -125,18 +134,12 @@ def _object_mesh(path: Path, options: LoadOptions, warnings: list[str]) -> tuple
     return (*icosphere(ball_radius(urdf)), None)
 
 
-def _load(path: Path, options: LoadOptions) -> Loaded:
-    warnings: list[str] = []
-    data = read_tensor(path)
-    if data.shape[1] != COLUMNS:
-        raise input_error(path, None, f"expected a PhysHOI tensor [T, {COLUMNS}], got {list(data.shape)}")
-    check_finite(path, data, {"root": slice(0, 9), "joints": COL_JOINTS, "body_pos": COL_BODY_POS,
-                              "object": slice(318, 331)})
-    data = drop_zero_frames(data, COL_STATE, warnings, path)
+def pose_in_humanoid_frame(path: Path, data: np.ndarray, skel: MjcfSkeleton,
+                           warnings: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Root positions (T, 3), local axis-angles (T, 52, 3) and stored body positions (T, 52, 3),
+    SMPL-H order, posing ``skel.offsets`` in the humanoid file's body frame (SMPL-X, y up); the
+    rotations are corrected to the stored positions (module docstring)."""
     t = data.shape[0]
-    if t < 2:
-        raise input_error(path, None, f"needs at least 2 non-zero frames, got {t}")
-    skel = find_humanoid(path, options, HUMANOID_FILE)
     mjcf = np.zeros((t, NUM_JOINTS, 3))
     mjcf[:, 0] = data[:, COL_ROOT_AA]
     mjcf[:, 1:] = data[:, COL_JOINTS].reshape(t, NUM_JOINTS - 1, 3)
@@ -160,6 +163,22 @@ def _load(path: Path, options: LoadOptions) -> Loaded:
             f"max {turn.max():.1f} deg per joint; root moved {moved * 100:.1f} cm max; "
             f"remaining gap {after.max() * 100:.2f} cm max)"
         )
+    return root_pos, joint_rot, stored_pos
+
+
+def _load(path: Path, options: LoadOptions) -> Loaded:
+    warnings: list[str] = []
+    data = read_tensor(path)
+    if data.shape[1] != COLUMNS:
+        raise input_error(path, None, f"expected a PhysHOI tensor [T, {COLUMNS}], got {list(data.shape)}")
+    check_finite(path, data, {"root": slice(0, 9), "joints": COL_JOINTS, "body_pos": COL_BODY_POS,
+                              "object": slice(318, 331)})
+    data = drop_zero_frames(data, COL_STATE, warnings, path)
+    if data.shape[0] < 2:
+        raise input_error(path, None, f"needs at least 2 non-zero frames, got {data.shape[0]}")
+    skel = find_humanoid(path, options, HUMANOID_FILE)
+    root_pos, humanoid_rot, stored_pos = pose_in_humanoid_frame(path, data, skel, warnings)
+    offsets, joint_rot = rotate_rest_frame(skel.offsets, humanoid_rot, SMPL_TO_REPHO)
     vertices, faces, mesh_source = _object_mesh(path, options, warnings)
     object_pos = data[:, COL_BALL_POS].copy()
     object_rot = Rotation.from_rotvec(-data[:, COL_BALL_AA]).as_matrix()  # PhysHOI: exp_map_to_quat(-v)
@@ -173,7 +192,7 @@ def _load(path: Path, options: LoadOptions) -> Loaded:
                         f"{SIDE_DISTANCE * 100:.0f} cm of the ball: no hand contact there")
     seq = HOISequence(
         fps=FPS,
-        skeleton_offsets=skel.offsets,
+        skeleton_offsets=offsets,
         root_pos=root_pos,
         joint_rot=joint_rot,
         object_name=OBJECT_NAME,
