@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from repho.assets.config import SceneConfig
-from repho.assets.humanoid import HAND_SENSORS, build_humanoid_mjcf, joint_group
+from repho.assets.humanoid import HAND_SENSORS, build_humanoid_mjcf, compile_mjcf, joint_group
 from repho.data.default_skeleton import DEFAULT_SKELETON_OFFSETS
 from repho.data.skeleton import JOINT_NAMES
 from repho.errors import RephoError
@@ -97,3 +97,15 @@ def test_rest_pose_overlaps_are_excluded():
     h = build_humanoid_mjcf(offsets, SceneConfig())
     assert ("L_Hip", "R_Hip") in h.excludes
     assert build_humanoid_mjcf(offsets, SceneConfig(self_collision=False)).excludes == ()
+
+
+def test_lying_skeleton_and_compile_errors_are_one_line_errors():
+    lying = DEFAULT_SKELETON_OFFSETS.copy()
+    for name in ("R_Knee", "R_Ankle"):  # the right leg along -y: its foot geoms would be sized sideways
+        j = JOINT_NAMES.index(name)
+        lying[j] = [0.0, -abs(lying[j, 2]), 0.0]
+    with pytest.raises(RephoError, match=r"^clip\.pt: skeleton_offsets: rest pose is not upright: R_Ankle"):
+        build_humanoid_mjcf(lying, SceneConfig(), where="clip.pt")
+    with pytest.raises(RephoError) as info:
+        compile_mjcf('<mujoco><worldbody><geom name="g" type="box" size="0 1 1"/></worldbody></mujoco>', "clip.pt", "scene")
+    assert str(info.value).startswith("clip.pt: scene: MuJoCo could not compile the model (") and "\n" not in str(info.value)

@@ -27,8 +27,9 @@ from repho.assets.config import PDGains, SceneConfig
 from repho.assets.contact_params import default_timeconst, geom_margin
 from repho.assets.humanoid_geoms import GeomSpec, body_geoms
 from repho.data.default_skeleton import standing_pelvis_height
+from repho.data.rest_pose import upright_problem
 from repho.data.skeleton import JOINT_NAMES, NUM_JOINTS, PARENTS
-from repho.errors import RephoError
+from repho.errors import input_error
 
 AXES = ("x", "y", "z")
 """Hinge suffixes, in rotation order (local rotation = Rx @ Ry @ Rz)."""
@@ -181,9 +182,18 @@ def _standalone(body: ET.Element, excludes=()) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-def _rest_overlaps(xml: str) -> list[tuple[str, str]]:
+def compile_mjcf(xml: str, where: str, key: str) -> mujoco.MjModel:
+    """Compile MJCF text; a MuJoCo error becomes one-line ``RephoError`` ``<where>: <key>: ...``."""
+    try:
+        return mujoco.MjModel.from_xml_string(xml)
+    except ValueError as exc:
+        problem = " ".join(str(exc).split())
+        raise input_error(where, key, f"MuJoCo could not compile the model ({problem})") from None
+
+
+def _rest_overlaps(xml: str, where: str) -> list[tuple[str, str]]:
     """Body pairs with penetrating geoms in the rest pose (parent-child pairs are filtered already)."""
-    model = mujoco.MjModel.from_xml_string(xml)
+    model = compile_mjcf(xml, where, "skeleton_offsets")
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     pairs = set()
@@ -194,17 +204,22 @@ def _rest_overlaps(xml: str) -> list[tuple[str, str]]:
     return sorted(pairs, key=lambda p: (JOINT_NAMES.index(p[0]), JOINT_NAMES.index(p[1])))
 
 
-def build_humanoid_mjcf(skeleton_offsets: np.ndarray, cfg: SceneConfig) -> HumanoidMJCF:
+def build_humanoid_mjcf(skeleton_offsets: np.ndarray, cfg: SceneConfig, where: str = "<skeleton>") -> HumanoidMJCF:
     """MJCF elements of the humanoid for a skeleton ``(52, 3)`` (offsets from the parent, metres).
 
-    The pelvis is placed at the standing height of the rest pose (soles on z = 0).
+    The pelvis is placed at the standing height of the rest pose (soles on z = 0). A skeleton that
+    is not a finite, upright rest pose, or whose humanoid MuJoCo refuses, raises ``RephoError``
+    naming ``where`` (the input file).
     """
     offsets = np.asarray(skeleton_offsets, dtype=np.float64)
     if offsets.shape != (NUM_JOINTS, 3) or not np.all(np.isfinite(offsets)):
-        raise RephoError(f"skeleton_offsets: must be a finite (52, 3) array, got shape {offsets.shape}")
+        raise input_error(where, "skeleton_offsets", f"must be a finite (52, 3) array, got shape {offsets.shape}")
+    upright = upright_problem(offsets)
+    if upright is not None:
+        raise input_error(where, "skeleton_offsets", upright)
     body = _build_tree(offsets, cfg, standing_pelvis_height(offsets))
-    excludes = tuple(_rest_overlaps(_standalone(body))) if cfg.self_collision else ()
-    model = mujoco.MjModel.from_xml_string(_standalone(body, excludes))
+    excludes = tuple(_rest_overlaps(_standalone(body), where)) if cfg.self_collision else ()
+    model = compile_mjcf(_standalone(body, excludes), where, "skeleton_offsets")
     mass = float(model.body_subtreemass[model.body("Pelvis").id])
     return HumanoidMJCF(body=body, actuators=tuple(_actuators(cfg)), sensors=tuple(_sensors(cfg)),
                         excludes=excludes, mass=mass)

@@ -53,13 +53,13 @@ from repho.assets.humanoid import (
     HAND_SENSORS,
     ROOT_JOINT,
     build_humanoid_mjcf,
+    compile_mjcf,
 )
 from repho.assets.objects import ObjectGeometry, object_geometry
 from repho.data.default_skeleton import standing_pelvis_height
 from repho.data.rotations import matrix_to_quat
 from repho.data.sequence import HOISequence
 from repho.data.skeleton import JOINT_NAMES, NUM_JOINTS
-from repho.errors import RephoError
 from repho.utils.atomic import write_text_atomic
 
 OBJECT_BODY = "object"
@@ -167,8 +167,13 @@ def _object_body(seq: HOISequence, geo: ObjectGeometry, cfg: SceneConfig) -> tup
     return body, assets, mass
 
 
+def _where(seq: HOISequence) -> str:
+    """The input file of ``seq`` for error messages (its object name when it has none)."""
+    return seq.source or seq.object_name
+
+
 def _scene_xml(seq: HOISequence, cfg: SceneConfig, geo: ObjectGeometry) -> tuple[str, float]:
-    human = build_humanoid_mjcf(seq.skeleton_offsets, cfg)
+    human = build_humanoid_mjcf(seq.skeleton_offsets, cfg, where=_where(seq))
     root = ET.Element("mujoco", {"model": f"repho_{seq.object_name}"})
     ET.SubElement(root, "compiler", {"angle": "radian", "autolimits": "true"})
     ET.SubElement(root, "option", {"timestep": f"{cfg.timestep:.9g}", "integrator": cfg.integrator,
@@ -200,17 +205,10 @@ def _scene_xml(seq: HOISequence, cfg: SceneConfig, geo: ObjectGeometry) -> tuple
     return ET.tostring(root, encoding="unicode"), human.mass
 
 
-def _compile(xml: str, where: str) -> mujoco.MjModel:
-    try:
-        return mujoco.MjModel.from_xml_string(xml)
-    except ValueError as exc:
-        raise RephoError(f"{where}: scene: MuJoCo could not compile the scene ({exc})") from None
-
-
 def scene_from_xml(xml: str, object_vertices: np.ndarray, geo: ObjectGeometry, human_mass: float,
                    where: str = "<scene>") -> Scene:
     """Compile ``xml`` and build the index maps (used by :func:`build_scene`)."""
-    model = _compile(xml, where)
+    model = compile_mjcf(xml, where, "scene")
 
     def jnt(name: str) -> int:
         return int(model.joint(name).id)
@@ -239,7 +237,7 @@ def build_scene(seq: HOISequence, cfg: SceneConfig) -> Scene:
     """
     geo = object_geometry(seq.object_vertices, seq.object_faces, cfg)
     xml, human_mass = _scene_xml(seq, cfg, geo)
-    return scene_from_xml(xml, seq.object_vertices, geo, human_mass, where=seq.source or seq.object_name)
+    return scene_from_xml(xml, seq.object_vertices, geo, human_mass, where=_where(seq))
 
 
 def export_mjcf(scene: Scene, path: str | Path) -> Path:
