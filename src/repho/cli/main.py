@@ -4,6 +4,11 @@ User errors (:class:`repho.errors.RephoError`) are printed as one line ``repho: 
 exit status 2; Ctrl-C exits with 130. SIGTERM (what SLURM and other schedulers send before they
 stop a job) is handled as Ctrl-C, so ``repho train`` / ``repho recover`` save a checkpoint that
 ``--resume`` continues. Each ``commands_*`` module exposes ``register(app)``.
+
+The app runs in typer's standalone mode: typer itself prints usage mistakes (unknown command or
+option, missing argument, unparsable value) as the usage line and the error, and exits with 2.
+Nothing here names typer's or click's exception classes: typer 0.26 moved click inside typer
+(``typer._click``), and a handler written for ``click.ClickException`` let those errors through.
 """
 
 from __future__ import annotations
@@ -37,10 +42,17 @@ def build_app() -> typer.Typer:
         no_args_is_help=True,
         add_completion=False,
         pretty_exceptions_enable=False,
+        result_callback=_exit_with_returned_status,
     )
     for name in COMMAND_MODULES:
         importlib.import_module(name).register(app)
     return app
+
+
+def _exit_with_returned_status(value: object) -> None:
+    """A command that returns a non-zero int exits with it (standalone mode ignores return values)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value != 0:
+        raise typer.Exit(value)
 
 
 RUNTIME_ENV_DEFAULTS = {
@@ -58,36 +70,42 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     for key, value in RUNTIME_ENV_DEFAULTS.items():
         os.environ.setdefault(key, value)
-    app = build_app()
+    return run(build_app(), argv)
+
+
+INTERRUPTED = 130
+"""Exit status after Ctrl-C or SIGTERM (128 + SIGINT, as shells report it)."""
+
+
+def run(app: typer.Typer, argv: list[str] | None) -> int:
+    """Run ``app`` on ``argv`` (default ``sys.argv[1:]``) in standalone mode; returns the exit status."""
     previous_term = _sigterm_as_ctrl_c()
     try:
-        status = app(args=argv, standalone_mode=False)
-        # typer >= 0.16 turns Ctrl-C into Exit(130) and, outside standalone mode, returns the code
-        if status == 130:
-            print("repho: interrupted", file=sys.stderr)
-        if isinstance(status, int) and status != 0:
-            return status
+        app(args=argv, prog_name="repho", standalone_mode=True)
+    except SystemExit as exc:
+        status = _status_of(exc)
     except RephoError as exc:
         print(f"repho: error: {exc}".replace("\n", " "), file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("repho: interrupted", file=sys.stderr)
-        return 130
-    except Exception as exc:  # click usage errors arrive here in non-standalone mode
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            return exc.exit_code
-        if isinstance(exc, click.exceptions.Exit):
-            return exc.exit_code
-        if isinstance(exc, click.exceptions.Abort):
-            return 130
-        raise
+    except KeyboardInterrupt:  # before typer took over (while it builds the command line)
+        status = INTERRUPTED
+    else:
+        status = 0
     finally:
         if previous_term is not None:
             signal.signal(signal.SIGTERM, previous_term)
-    return 0
+    # typer (>= 0.15) turns Ctrl-C inside a command into exit status 130 without a message
+    if status == INTERRUPTED:
+        print("repho: interrupted", file=sys.stderr)
+    return status
+
+
+def _status_of(exc: SystemExit) -> int:
+    """The exit status ``sys.exit(code)`` gives the shell: None is 0, a message is printed and 1."""
+    if exc.code is None or isinstance(exc.code, int):
+        return exc.code or 0
+    print(exc.code, file=sys.stderr)
+    return 1
 
 
 def _sigterm_as_ctrl_c():
