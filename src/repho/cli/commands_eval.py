@@ -89,7 +89,7 @@ def register(app: typer.Typer) -> None:
     def benchmark_cmd(
         ctx: typer.Context,
         clips: list[Path] = typer.Option(..., "--clips", help="Clean clips (several after one --clips, or comma-separated)."),
-        noise: str = typer.Option("medium", "--noise", help="Noise level: low, medium or high."),
+        noise: str = typer.Option("medium", "--noise", help="Noise level: none (the clean clips), low, medium or high."),
         budget: float = typer.Option(..., "--budget", help="Minutes per (clip, method) run, the same for every method."),
         methods: str = typer.Option("kinematic,baseline,recover", "--methods", help="Comma-separated methods."),
         out: Path = typer.Option(..., "--out", help="Output folder (resumable)."),

@@ -58,15 +58,28 @@ NOISE_LEVELS: dict[str, NoiseConfig] = {
 """The named levels of ``--noise`` (docs/noise.md gives the reasons)."""
 
 
+NO_NOISE = "none"
+"""The level that leaves the clip clean (``repho benchmark --noise none``: methods on the clean clips)."""
+
+
+def check_level(level: str) -> None:
+    """An unknown level name raises RephoError listing the known ones."""
+    if level != NO_NOISE and level not in NOISE_LEVELS:
+        raise RephoError(f"--noise: unknown level {level!r}; choose one of {', '.join([NO_NOISE, *NOISE_LEVELS])}")
+
+
 def level_config(level: str) -> NoiseConfig:
-    """The config of a named level; an unknown name raises RephoError listing the known ones."""
+    """The config of a named noise level (not :data:`NO_NOISE`); an unknown name raises RephoError."""
     if level not in NOISE_LEVELS:
         raise RephoError(f"--noise: unknown level {level!r}; choose one of {', '.join(NOISE_LEVELS)}")
     return NOISE_LEVELS[level]
 
 
 def add_noise(seq: HOISequence, level: str, seed: int) -> HOISequence:
-    """A noisy copy of ``seq`` at a named level (``low``, ``medium``, ``high``), reproducible by seed."""
+    """A noisy copy of ``seq`` at a named level (``low``, ``medium``, ``high``), reproducible by seed;
+    ``none`` gives the clean clip unchanged (only its ``source`` says so)."""
+    if level == NO_NOISE:
+        return seq.replace(source=f"{seq.source or '<sequence>'} (clean)")
     noisy = apply_noise(seq, level_config(level), np.random.default_rng(seed))
     return noisy.replace(source=f"{seq.source or '<sequence>'} (noise {level}, seed {seed})")
 

@@ -22,7 +22,7 @@ from repho.data.sequence import load, save
 from repho.errors import RephoError
 from repho.eval import plots
 from repho.eval.config import METRICS, MetricConfig
-from repho.eval.noise import add_noise, level_config
+from repho.eval.noise import add_noise, check_level
 from repho.eval.report import SequenceEvaluation, aggregate, markdown_table
 from repho.pipeline.jobs import Job, Resources, load_curves, run_jobs
 from repho.pipeline.methods import check_methods
@@ -67,7 +67,7 @@ def clip_names(paths: tuple[Path, ...]) -> list[str]:
 
 def prepare_inputs(plan: BenchmarkPlan) -> list[tuple[str, Path, Path]]:
     """(name, gt path, noisy path) per clip, writing the ones that do not exist yet."""
-    level_config(plan.noise)
+    check_level(plan.noise)
     out = []
     for k, (name, clip) in enumerate(zip(clip_names(plan.clips), plan.clips)):
         folder = Path(plan.out) / "inputs" / name

@@ -2,7 +2,7 @@
 
 Each is ``fn(input_path, run_dir, budget_s, init, preset) -> None`` and leaves a finished run folder
 (:func:`repho.pipeline.run_result.write_run_result`). ``kinematic`` is the input itself;
-``baseline`` and ``recover`` call the train / recover pipelines' ``run_for_benchmark`` entry point
+``baseline``, ``recover`` and ``track`` call the train / recover / track pipelines' ``run_for_benchmark`` entry point
 (same signature; docs/architecture.md), which each pipeline module provides.
 """
 
@@ -28,6 +28,7 @@ def kinematic(input_path: Path, run_dir: Path, budget_s: float, init: Path | Non
 PIPELINE_ENTRIES = {
     "baseline": "repho.pipeline.train",
     "recover": "repho.pipeline.recover",
+    "track": "repho.pipeline.track",
 }
 """Method -> module whose ``run_for_benchmark`` runs it (``repho train`` / ``repho recover``)."""
 
