@@ -27,8 +27,6 @@ import contextlib
 import functools
 import io
 import os
-import pickle
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,6 +34,8 @@ import numpy as np
 
 from repho.data.skeleton import LEFT_HAND, NUM_JOINTS, PARENTS, RIGHT_HAND
 from repho.errors import input_error
+from repho.utils.inert import Inert, InertSparse
+from repho.utils.safe_pickle import load_npz, load_pickle
 
 ENV_VAR = "REPHO_BODY_MODELS"
 """Environment variable naming the folder of SMPL-H model files."""
@@ -244,8 +244,6 @@ def _read_cached(path_str: str, mtime_ns: int, gender: str) -> BodyModel:
     arrays = {}
     for key in ("v_template", "shapedirs", "J_regressor", "weights", "f", "kintree_table"):
         value = data[key]
-        if hasattr(value, "toarray"):
-            value = value.toarray()
         try:
             arrays[key] = np.asarray(value, dtype=np.float64)
         except (TypeError, ValueError):
@@ -270,19 +268,32 @@ def _read_cached(path_str: str, mtime_ns: int, gender: str) -> BodyModel:
 
 
 def _read_model_dict(path: Path) -> dict:
-    try:
-        if path.suffix == ".npz":
-            with np.load(path, allow_pickle=True) as npz:
-                return {k: npz[k] for k in npz.files}
-        with open(path, "rb") as fh:
-            data = pickle.load(fh, encoding="latin1")
-    except ModuleNotFoundError as exc:
-        raise input_error(path, None, f"holds {exc.name} objects (a MANO v1.2 download?); {MERGE_HINT}") from None
-    except (pickle.UnpicklingError, EOFError, zipfile.BadZipFile, ValueError, OSError, AttributeError) as exc:
-        raise input_error(path, None, f"not a readable SMPL-H model file ({type(exc).__name__}: {exc})") from None
+    """The model file's arrays by key, read without running code (:mod:`repho.utils.safe_pickle`):
+    scipy sparse matrices become dense arrays; chumpy objects (MANO v1.2 files) are reported."""
+    what = "SMPL-H model file"
+    data = load_npz(path, what) if path.suffix == ".npz" else load_pickle(path, what)
+    chumpy = f"holds chumpy objects (a MANO v1.2 download?); {MERGE_HINT}"
+    if _is_chumpy(data):
+        raise input_error(path, None, chumpy)
     if not isinstance(data, dict):
         raise input_error(path, None, f"holds a {type(data).__name__}, expected a dict of model arrays")
-    return data
+    out = {}
+    for key, value in data.items():
+        if isinstance(value, np.ndarray) and value.dtype.hasobject and value.ndim == 0:
+            value = value.item()
+        if _is_chumpy(value):
+            raise input_error(path, key, chumpy)
+        if isinstance(value, InertSparse):
+            try:
+                value = value.toarray()
+            except ValueError as exc:
+                raise input_error(path, key, f"not a readable sparse matrix ({exc})") from None
+        out[key] = value
+    return out
+
+
+def _is_chumpy(value: object) -> bool:
+    return isinstance(value, Inert) and value.name.startswith("chumpy.")
 
 
 def _build_layer(path: Path, data: dict, gender: str):
@@ -347,8 +358,7 @@ def smplx_rest_joints(path: Path, betas: np.ndarray) -> np.ndarray:
     for k in ("v_template", "shapedirs", "J_regressor"):
         if k not in data:
             raise input_error(path, k, "missing from the SMPL-X model file")
-    reg = data["J_regressor"]
-    reg = np.asarray(reg.toarray() if hasattr(reg, "toarray") else reg, dtype=np.float64)
+    reg = np.asarray(data["J_regressor"], dtype=np.float64)
     v = np.asarray(data["v_template"], dtype=np.float64)
     sd = np.asarray(data["shapedirs"], dtype=np.float64)
     if reg.shape != (55, v.shape[0]) or sd.ndim != 3 or sd.shape[:2] != v.shape or sd.shape[2] < NUM_BETAS:

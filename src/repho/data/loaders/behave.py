@@ -22,7 +22,6 @@ missing from the regular grid are frames without reconstruction (marked invalid,
 from __future__ import annotations
 
 import json
-import pickle
 import re
 from pathlib import Path
 
@@ -32,9 +31,10 @@ from repho.data.loaders.intercap import intercap_gender
 from repho.data.loaders.object_template import find_template, object_name_from_sequence
 from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, register
 from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
-from repho.data.loaders.vistracker import gender_text, read_pickle
+from repho.data.loaders.vistracker import gender_text
 from repho.data.rotations import axis_angle_to_matrix
 from repho.errors import input_error
+from repho.utils.safe_pickle import load_npz, load_pickle
 
 _FRAME = re.compile(r"^t(\d+\.\d+)$")
 SMPL_NPZ, OBJECT_NPZ = "smpl_fit_all.npz", "object_fit_all.npz"
@@ -108,7 +108,7 @@ def _keyframes(path: Path, frames: list[Path]) -> tuple[dict[str, np.ndarray], n
         of = next(iter(sorted(f.glob("*/fit01/*_fit.pkl"))), None)
         if not pf.is_file() or of is None:
             continue
-        p, o = read_pickle(pf), read_pickle(of)
+        p, o = load_pickle(pf), load_pickle(of)
         for file, d, keys in ((pf, p, ("pose", "betas", "trans")), (of, o, ("angle", "trans"))):
             if not isinstance(d, dict):
                 raise input_error(file, None, f"holds a {type(d).__name__}, expected a dict")
@@ -137,15 +137,7 @@ def _keyframes(path: Path, frames: list[Path]) -> tuple[dict[str, np.ndarray], n
 def _npz(path: Path) -> tuple[dict[str, np.ndarray], np.ndarray, str | None, int]:
     """30 fps fits -> arrays on the union of human and object frame times (NaN where one is missing),
     the times, the gender stored in the SMPL file, and how many times only one of the two has."""
-    def read(name: str) -> dict:
-        f = path / name
-        try:
-            with np.load(f, allow_pickle=True) as z:
-                return {k: z[k] for k in z.files}
-        except (ValueError, OSError, EOFError, pickle.UnpicklingError) as exc:
-            raise input_error(f, None, f"not a readable .npz ({exc})") from None
-
-    s, o = read(SMPL_NPZ), read(OBJECT_NPZ)
+    s, o = load_npz(path / SMPL_NPZ), load_npz(path / OBJECT_NPZ)
     for name, d, keys in ((SMPL_NPZ, s, ("poses", "betas", "trans", "frame_times")),
                           (OBJECT_NPZ, o, ("angles", "trans", "frame_times"))):
         for k in keys:

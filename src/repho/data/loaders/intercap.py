@@ -37,9 +37,9 @@ from repho.data import body_model as bm
 from repho.data.loaders.object_template import INTERCAP_OBJECTS, SEARCH_LEVELS, find_template
 from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, register
 from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
-from repho.data.loaders.vistracker import read_pickle
 from repho.data.rotations import axis_angle_to_matrix
 from repho.errors import input_error
+from repho.utils.safe_pickle import load_pickle
 
 FPS = 30.0
 """InterCap Kinect frame rate (unverified; about 30 fps)."""
@@ -94,7 +94,7 @@ def load_intercap(path: Path, options: LoadOptions) -> Loaded:
     """Read an InterCap ``res.pkl``."""
     if not path.is_file():
         raise input_error(path, None, "expected an InterCap res.pkl file")
-    data = read_pickle(path)
+    data = load_pickle(path)
     if not isinstance(data, (list, tuple)) or len(data) < 2:
         raise input_error(path, None, "expected a list of at least 2 per-frame dicts")
     t = len(data)

@@ -7,8 +7,8 @@ object parameters for 2500 frames (``init_optimizer``), so the first T rows are 
 rows of ``poses_hum``. SMPL-H ``poses_hum`` (T, 156), ``betas_hum``
 (1, 10), ``transl_smpl`` (T, 3); optional normalisation terms ``rot_pred`` (T, 3|4, 3|4),
 ``cent_obj_pred`` (T, 3), ``radius_obj_pred`` (T,), ``hum_scale``, ``hum_trans``,
-``scales_smplh_aligned``, ``centers_smplh_aligned``. Other entries (optimiser states, cfg,
-train state) are skipped: classes of InterTrack's code unpickle as inert stubs.
+``scales_smplh_aligned``, ``centers_smplh_aligned``. Other entries (optimiser states, the OmegaConf
+``cfg``, ``train_state``) are skipped; their classes are read as inert data (:mod:`repho.utils.safe_pickle`).
 
 Placement (``canonical2live``; the role of the optional terms is unverified):
 object = ``s_t (R(obj_rot_axis) R_pred) p + obj_trans + cent_obj_pred`` with
@@ -23,9 +23,7 @@ their medians and the per-frame spread is reported as a warning.
 
 from __future__ import annotations
 
-import pickle
 import re
-import types
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +33,7 @@ from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, registe
 from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
 from repho.data.rotations import axis_angle_to_matrix
 from repho.errors import input_error
+from repho.utils.safe_pickle import load_torch
 
 FPS = 30.0
 """InterTrack runs on the 30 fps BEHAVE / InterCap videos."""
@@ -43,28 +42,6 @@ REQUIRED = ("obj_pts_canonical", "obj_rot_axis", "obj_trans", "obj_scale", "pose
 """Keys a checkpoint must hold."""
 
 _NAME = re.compile(r"^checkpoint-(?P<seq>.+)_k(?P<cam>\d)\.pth$")
-
-
-class _Stub:
-    """Stand-in for classes of InterTrack's own code (train state, configs) found in checkpoints."""
-
-    def __init__(self, *args, **kwargs) -> None:
-        self.args = args
-
-    def __setstate__(self, state) -> None:
-        self.state = state
-
-
-class _StubUnpickler(pickle.Unpickler):
-    def find_class(self, module, name):
-        try:
-            return super().find_class(module, name)
-        except (ModuleNotFoundError, AttributeError, ImportError):
-            return _Stub
-
-
-_STUB_PICKLE = types.SimpleNamespace(Unpickler=_StubUnpickler, load=pickle.load, loads=pickle.loads,
-                                     __name__="repho_stub_pickle")
 
 
 def _numpy(path: Path, ckpt: dict, key: str) -> np.ndarray:
@@ -78,13 +55,9 @@ def _numpy(path: Path, ckpt: dict, key: str) -> np.ndarray:
 
 
 def read_checkpoint(path: Path) -> dict:
-    """torch.load with stubs for foreign classes; RephoError when unreadable or not a dict."""
-    import torch
-
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False, pickle_module=_STUB_PICKLE)
-    except Exception as exc:  # truncated zip, foreign pickle, ...: all user errors here
-        raise input_error(path, None, f"not a readable torch checkpoint ({type(exc).__name__}: {exc})") from None
+    """The checkpoint's dict (read through :mod:`repho.utils.safe_pickle`); RephoError when it is
+    unreadable, not a dict, or names a global outside the allow-list."""
+    ckpt = load_torch(path, what="torch checkpoint")
     if not isinstance(ckpt, dict):
         raise input_error(path, None, f"holds a {type(ckpt).__name__}, expected a dict")
     return ckpt

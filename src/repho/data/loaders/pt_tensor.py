@@ -6,17 +6,15 @@ from pathlib import Path
 
 import numpy as np
 
-from repho.errors import input_error
+from repho.errors import RefusedInput, input_error
+from repho.utils.safe_pickle import load_torch
 
 
 def read_tensor(path: Path) -> np.ndarray:
     """The 2-D float tensor stored in ``path`` as float64 numpy (T, C); RephoError if it is not one."""
     import torch
 
-    try:
-        obj = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for a bad file
-        raise input_error(path, None, f"not a readable torch file ({type(exc).__name__})") from None
+    obj = load_torch(path)
     if not isinstance(obj, torch.Tensor):
         raise input_error(path, None, f"expected one tensor, got {type(obj).__name__}")
     if obj.ndim != 2 or not obj.is_floating_point():
@@ -25,11 +23,14 @@ def read_tensor(path: Path) -> np.ndarray:
 
 
 def tensor_columns(path: Path) -> int | None:
-    """Number of columns of the 2-D tensor in ``path``, or None if it is not such a file (never raises)."""
+    """Number of columns of the 2-D tensor in ``path``, or None if it is not such a file; raises only
+    the refusal of a file that would run code (a detector must not call it "not mine")."""
     if path.suffix != ".pt" or not path.is_file():
         return None
     try:
         return int(read_tensor(path).shape[1])
+    except RefusedInput:
+        raise
     except Exception:
         return None
 

@@ -65,7 +65,8 @@ class FormatSpec:
     description: str
     """One line for ``repho inspect --help`` and the README."""
     detect: Callable[[Path], bool]
-    """Cheap check whether a path looks like this format (must not raise)."""
+    """Cheap check whether a path looks like this format (must not raise, except
+    :class:`repho.errors.RefusedInput` for a file that would run code)."""
     load: Callable[[Path, LoadOptions], Loaded]
     """Load the file or folder; raises RephoError on bad input."""
 

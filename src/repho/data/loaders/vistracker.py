@@ -24,7 +24,6 @@ the sequence name, centred on its vertex mean.
 
 from __future__ import annotations
 
-import pickle
 import re
 from collections import Counter
 from pathlib import Path
@@ -36,6 +35,7 @@ from repho.data.loaders.registry import FormatSpec, Loaded, LoadOptions, registe
 from repho.data.loaders.smplh_common import HumanTrack, ObjectTrack, build_loaded
 from repho.data.rotations import axis_angle_to_matrix, orthonormalize
 from repho.errors import input_error
+from repho.utils.safe_pickle import load_pickle
 
 FPS = 30.0
 """VisTracker runs on the 30 fps BEHAVE / InterCap videos."""
@@ -51,21 +51,6 @@ def sequence_name(path: Path) -> str:
     """``Date03_Sub03_boxtiny_k1.pkl`` -> ``Date03_Sub03_boxtiny``; a folder -> its name."""
     m = _PACKED_NAME.match(path.name)
     return m.group("seq") if m else path.stem if path.is_file() else path.name
-
-
-def read_pickle(path: Path, key_hint: str | None = None):
-    """Load a joblib or plain pickle; RephoError (one line) when it is unreadable."""
-    import joblib
-
-    try:
-        return joblib.load(path)
-    except Exception:  # joblib raises KeyError/ValueError/EOFError...; retry as a plain pickle
-        pass
-    try:
-        with open(path, "rb") as fh:
-            return pickle.load(fh, encoding="latin1")
-    except Exception as exc:  # truncated or foreign pickles raise many types
-        raise input_error(path, key_hint, f"not a readable pickle ({type(exc).__name__}: {exc})") from None
 
 
 def _require(path: Path, data, keys) -> None:
@@ -115,7 +100,7 @@ def load_packed(path: Path, options: LoadOptions) -> Loaded:
     """Read a packed VisTracker ``.pkl``."""
     if not path.is_file():
         raise input_error(path, None, "expected a packed VisTracker .pkl file")
-    data = read_pickle(path)
+    data = load_pickle(path)
     _require(path, data, PACKED_KEYS)
     try:
         poses = np.asarray(data["poses"], dtype=np.float64)
@@ -189,7 +174,7 @@ def load_frames(path: Path, options: LoadOptions) -> Loaded:
         sp, op = f / save_name / f"k{cam}.smpl.pkl", f / save_name / f"k{cam}.object.pkl"
         if not (sp.is_file() and op.is_file()):
             continue
-        s, o = read_pickle(sp), read_pickle(op)
+        s, o = load_pickle(sp), load_pickle(op)
         _require(sp, s, ("pose", "betas", "trans"))
         _require(op, o, ("rot", "trans"))
         try:
