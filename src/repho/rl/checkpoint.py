@@ -1,20 +1,26 @@
 """Checkpoints: agent (networks, normaliser, both optimisers), runner, epoch and every RNG state.
 
 Written atomically (:func:`repho.utils.atomic.atomic_path`), so an interrupted save never leaves a
-half-written file; :func:`load_checkpoint` restores everything a bit-exact resume needs.
+half-written file; :func:`load_checkpoint` restores everything a bit-exact resume needs. A checkpoint
+holds only data: tensors, numeric numpy arrays, Python containers, numbers and strings (the config
+as JSON text). It is read with ``torch.load(weights_only=True)`` plus the numpy array globals
+(:func:`numpy_globals`), so a file naming any other global (one built to run code) is refused with
+:func:`repho.errors.refused`; checkpoints written by earlier versions of repho hold the same types and
+still load.
 """
 
 from __future__ import annotations
 
 import pickle
 import random
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from repho.errors import input_error
+from repho.errors import input_error, refused
 from repho.utils.atomic import atomic_path
 
 FORMAT = "repho.ckpt/1"
@@ -57,11 +63,33 @@ def load_checkpoint(path: str | Path, restore_rng: bool = True) -> dict[str, Any
     if not path.is_file():
         raise input_error(path, None, "checkpoint file not found")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
-    except (OSError, RuntimeError, EOFError, pickle.UnpicklingError) as exc:
-        raise input_error(path, None, f"not a readable checkpoint ({exc})") from exc
+        with torch.serialization.safe_globals(numpy_globals()):
+            payload = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        named = re.search(r"GLOBAL ([\w.]+)", str(exc))
+        if named:
+            raise refused(path, named.group(1)) from None
+        raise input_error(path, None, f"not a readable checkpoint ({_first_line(exc)})") from None
+    except (OSError, RuntimeError, EOFError) as exc:
+        raise input_error(path, None, f"not a readable checkpoint ({_first_line(exc)})") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise input_error(path, "format", f"not a {FORMAT} checkpoint")
     if restore_rng:
         set_rng_state(payload["rng"])
     return payload
+
+
+def numpy_globals() -> list[Any]:
+    """What numeric numpy arrays and scalars (runner states, recovery buffers, numpy's RNG state)
+    need from a weights-only load: the array and scalar rebuilders, ``ndarray``, ``dtype`` and the
+    numeric dtype classes. Object arrays stay refused."""
+    try:
+        from numpy._core import multiarray
+    except ImportError:  # NumPy 1
+        from numpy.core import multiarray
+    dtypes = [type(np.dtype(code)) for code in "?bhilqBHILQefdFD"]
+    return [multiarray._reconstruct, multiarray.scalar, np.ndarray, np.dtype, *dtypes]
+
+
+def _first_line(exc: BaseException) -> str:
+    return next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
