@@ -33,7 +33,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Recover a physically plausible HOI from a noisy kinematic sequence (RePHO, S.3)."""
         from repho.data.loaders.registry import LoadOptions, load_sequence
-        from repho.pipeline.recover import recover
+        from repho.pipeline.recover import initial_policy, recover
         from repho.pipeline.recovery_problem import build_recovery_problem
         from repho.pipeline.run_folder import create, reopen
         from repho.pipeline.train import set_max_epochs
@@ -47,6 +47,8 @@ def register(app: typer.Typer) -> None:
             if epochs is not None:
                 cfg = set_max_epochs(folder, cfg, epochs)
         else:
+            if init is not None:
+                initial_policy(init)  # a broken or refused --init fails before anything is built or written
             cfg = resolve(preset, parse_overrides(overrides))
             cfg = dataclasses.replace(cfg, recovery=cfg.recovery.replace(**ablations))
             if epochs is not None:

@@ -47,7 +47,7 @@ def register(app: typer.Typer) -> None:
         """Train a PPO tracking policy (baseline RSI) on one sequence; evaluate it from frame 0."""
         from repho.pipeline import run_folder
         from repho.pipeline.tracking_problem import build_problem
-        from repho.pipeline.train import set_max_epochs, train
+        from repho.pipeline.train import init_policy_state, set_max_epochs, train
 
         if resume:
             if overrides or init is not None:
@@ -56,6 +56,8 @@ def register(app: typer.Typer) -> None:
             if epochs is not None:
                 cfg = set_max_epochs(folder, cfg, epochs)
         else:
+            if init is not None:
+                init_policy_state(init)  # a broken or refused --init fails before anything is built or written
             values = parse_overrides(overrides)
             if epochs is not None:
                 values["rl.max_epochs"] = epochs

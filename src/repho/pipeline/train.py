@@ -62,7 +62,7 @@ def train(
         runner.load_state_dict(payload["runners"][POLICY])
     else:
         if init is not None:
-            agent.load_state_dict(_policy_state(init), policy_only=True)
+            agent.load_state_dict(init_policy_state(init), policy_only=True)
         runner.start()
 
     writer = SummaryWriter(str(folder.tensorboard_dir), purge_step=runner.epoch if resume else None)
@@ -118,7 +118,8 @@ def set_max_epochs(folder: RunFolder, cfg: RunConfig, epochs: int) -> RunConfig:
     return new
 
 
-def _policy_state(path: Path) -> dict[str, Any]:
+def init_policy_state(path: Path) -> dict[str, Any]:
+    """The policy ``--init`` starts from: the first of :data:`INIT_POLICIES` in the checkpoint."""
     payload = load_checkpoint(path, restore_rng=False)
     agents = payload["agents"]
     for name in INIT_POLICIES:
