@@ -81,7 +81,7 @@ def test_resume_after_kill_9_gives_the_uninterrupted_result(clip, tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=60)
     assert not (run / "track.json").exists()  # killed mid-search
-    assert main(["track", str(clip), "--out", str(run), "--resume"]) == 0
+    assert main(["track", str(clip), "--out", str(run), "--resume", "--no-video"]) == 0
     with np.load(whole / "controls.npz") as a, np.load(run / "controls.npz") as b:
         np.testing.assert_array_equal(a["targets"], b["targets"])
         np.testing.assert_array_equal(a["states"], b["states"])

@@ -30,7 +30,7 @@ from repho.control.search import END, Progress, SamplingTracker, SearchState, ne
 from repho.control.start_state import valid_start_state
 from repho.control.state_io import load_search_state, save_search_state
 from repho.data.sequence import HOISequence
-from repho.errors import input_error
+from repho.errors import RephoError, input_error
 from repho.pipeline.inputs import for_simulation
 from repho.pipeline.run_folder import RunFolder
 from repho.pipeline.run_result import write_run_result
@@ -194,8 +194,13 @@ def write_outputs(problem: TrackProblem, root: Path, cfg: RunConfig, result: Tra
     plot_cost(result, root / COST_PNG)
     if render:
         panels = [kin[:, layout.qpos], full[:, layout.qpos]]
-        images = render_side_by_side(problem.scene.model, panels, ["input", "result"], seq.root_pos, RenderConfig())
-        report["outputs"]["video"] = str(write_video(images, root / VIDEO_MP4, seq.fps))
+        try:
+            images = render_side_by_side(problem.scene.model, panels, ["input", "result"], seq.root_pos,
+                                         RenderConfig())
+            report["outputs"]["video"] = str(write_video(images, root / VIDEO_MP4, seq.fps))
+        except RephoError as exc:  # no OpenGL here: every other output is still written
+            report["video_skipped"] = str(exc)
+            print(f"repho: {VIDEO_MP4} not rendered: {exc}", flush=True)
     write_text_atomic(root / TRACK_JSON, json.dumps(report, indent=2) + "\n")
     write_run_result(root, output, seq, simulated, hand)
     return report
