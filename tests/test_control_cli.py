@@ -86,3 +86,10 @@ def test_resume_after_kill_9_gives_the_uninterrupted_result(clip, tmp_path):
         np.testing.assert_array_equal(a["targets"], b["targets"])
         np.testing.assert_array_equal(a["states"], b["states"])
     np.testing.assert_array_equal(load(whole / "result.npz").root_pos, load(run / "result.npz").root_pos)
+
+
+def test_repho_bench_tracker_reports_a_ratio_against_raw_rollout(capsys):
+    assert main(["bench", "--tracker", "--repeats", "1", "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["candidates"] == 256 and payload["control_steps_per_candidate"] == 9
+    assert payload["raw_physics_steps_per_s"] > 0 and 0 < payload["ratio"] < 5

@@ -58,9 +58,15 @@ def register(app: typer.Typer) -> None:
         repeats: int = typer.Option(3, "--repeats", min=1, help="Timed runs per kind (best kept)."),
         threads: int = typer.Option(0, "--threads", min=0, help="Worker threads (0 = all cores)."),
         as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+        tracker: bool = typer.Option(False, "--tracker", help="Measure the sampling tracker's candidate simulation against raw mujoco.rollout instead (one window of control.samples candidates)."),
+        preset: str = typer.Option("cpu", "--preset", help="Preset of --tracker (its control.samples, window, look-ahead)."),
     ) -> None:
         """Raw mujoco.rollout physics steps/s vs the backend's control steps/s on one scene."""
         import os
+
+        if tracker:
+            _bench_tracker(input_path, fmt, repeats, threads, preset, as_json)
+            return
 
         import mujoco
         import numpy as np
@@ -98,3 +104,26 @@ def register(app: typer.Typer) -> None:
                 f"{r.backend_physics_steps_per_cpu_s:.0f}, ratio {r.cpu_ratio:.2f}]"
             )
         emit(payload, as_json, lines)
+
+
+def _bench_tracker(input_path: Path | None, fmt: str | None, repeats: int, threads: int, preset: str,
+                   as_json: bool) -> None:
+    """``repho bench --tracker``: :func:`repho.pipeline.track_bench.tracker_throughput`."""
+    import dataclasses
+
+    from repho.data.example import generate_example
+    from repho.data.loaders.registry import LoadOptions, load_sequence
+    from repho.pipeline.track import build_track_problem
+    from repho.pipeline.track_bench import tracker_throughput
+    from repho.presets import resolve
+
+    cfg = resolve(preset)
+    cfg = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, num_threads=threads))
+    seq = generate_example() if input_path is None else load_sequence(input_path, fmt, LoadOptions()).sequence
+    r = tracker_throughput(build_track_problem(seq, cfg), cfg, repeats)
+    payload = {"input": "built-in example" if input_path is None else str(input_path), **r}
+    lines = [f"{payload['input']}: {r['candidates']} candidates x {r['control_steps_per_candidate']} control steps, "
+             f"{r['threads']} threads",
+             f"tracker {r['tracker_physics_steps_per_s']:8.0f} physics steps/s   raw rollout "
+             f"{r['raw_physics_steps_per_s']:8.0f}   ratio {r['ratio']:.2f}   [per CPU-second: ratio {r['cpu_ratio']:.2f}]"]
+    emit(payload, as_json, lines)

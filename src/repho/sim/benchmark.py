@@ -127,3 +127,24 @@ def benchmark(
     finally:
         pool.close()
     return results
+
+
+def raw_rollout_seconds(scene: Scene, states: np.ndarray, targets: np.ndarray, nstep: int,
+                        threads: int) -> tuple[float, float]:
+    """(wall, process CPU) seconds of one ``mujoco.rollout`` call: E = len(states) envs from
+    ``states`` (E, state_dim) holding ``targets`` (E, 153) for ``nstep`` physics steps."""
+    model = scene.model
+    init = rollout_states(model, states)
+    ctrl = np.ascontiguousarray(np.repeat(targets[:, None, :], nstep, axis=1), dtype=np.float64)
+    out_state = np.empty((len(states), nstep, init.shape[1]))
+    out_sensor = np.empty((len(states), nstep, model.nsensordata))
+    pool = mj_rollout.Rollout(nthread=threads)
+    try:
+        datas = [mujoco.MjData(model) for _ in range(threads)]
+        t0, c0 = time.perf_counter(), time.process_time()
+        pool.rollout([model] * len(states), datas, init, ctrl, nstep=nstep, state=out_state, sensordata=out_sensor,
+                     skip_checks=True, control_spec=int(mujoco.mjtState.mjSTATE_CTRL), initial_warmstart=None,
+                     chunk_size=None)
+        return time.perf_counter() - t0, time.process_time() - c0
+    finally:
+        pool.close()
