@@ -60,6 +60,10 @@ def evaluate(pred: Path, gt: Path) -> dict:
     return summary(evaluate_path(pred, gt))
 
 
+def _pick(metrics: dict, keys) -> dict:
+    return {k: metrics.get(k) for k in keys}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", type=Path, required=True)
@@ -102,10 +106,10 @@ def main() -> None:
                        "finished": track["finished"], "stopped": track["stopped"], "seconds": track["seconds"],
                        "wall_s": round(time.time() - t0, 1), "control_steps": track["control_steps"],
                        "backtracks": track["backtracks"], "start_state": track["start_state"],
-                       "result_vs_clean": {k: evaluate(run, clean).get(k) for k in KEYS}}
+                       "result_vs_clean": _pick(evaluate(run, clean), KEYS)}
                 if inp != clean:
-                    row["input_vs_clean"] = {k: evaluate(inp, clean).get(k) for k in KEYS}
-                row["clean_itself"] = {k: evaluate(clean, clean).get(k) for k in ("foot_skating_cm", "jitter_ms2")}
+                    row["input_vs_clean"] = _pick(evaluate(inp, clean), KEYS)
+                row["clean_itself"] = _pick(evaluate(clean, clean), ("foot_skating_cm", "jitter_ms2"))
                 results[key] = row
                 results_path.write_text(json.dumps(results, indent=2) + "\n")
                 r = row["result_vs_clean"]
