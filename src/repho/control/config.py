@@ -112,7 +112,8 @@ class TrackerConfig:
     retry_sample_scale: int = 2
     """Batches of ``samples`` per retry round relative to the one before (2: double)."""
     max_backtracks: int = 20
-    """Backtracks (one window back, then search again wider) allowed over the whole clip."""
+    """Windows the search may step back over the whole clip (the n-th failure at a frame steps n
+    windows back, then searches them again wider)."""
     cost: CostConfig = dataclasses.field(default_factory=CostConfig)
     """Weights of the tracking cost."""
 

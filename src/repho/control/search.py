@@ -7,8 +7,9 @@ frame. For the window it simulates candidates that start from the elites round-r
 window, later rounds around the best candidates so far with smaller offsets (cross-entropy
 method). The K best survivors, over all rounds, become the next boundary's elites. When no
 candidate survives a window, it retries with wider offsets and more samples; when that fails too,
-it backtracks one window and searches it again, wider and with fresh samples, up to
-:attr:`TrackerConfig.max_backtracks` times over the clip; then it gives up and says where and why.
+it backtracks and searches the earlier windows again, wider and with fresh samples: one window
+back after the first failure at a frame, n windows after the n-th, up to
+:attr:`TrackerConfig.max_backtracks` windows over the clip; then it gives up and says where and why.
 
 Every random draw comes from a generator seeded by (seed, direction, frame, visit, retry, round,
 batch), so a run is deterministic for a seed and, since the backend is bit-exact for any thread
@@ -213,9 +214,10 @@ class SamplingTracker:
         if pool is not None:
             self._commit(state, boundary, pool)
             return
-        if state.backtracks < self.cfg.max_backtracks and len(state.stack) > 1:
-            state.stack.pop()
-            state.backtracks += 1
+        depth = min(visit + 1, len(state.stack) - 1, self.cfg.max_backtracks - state.backtracks)
+        if depth > 0:  # the n-th failure at this frame goes n windows back
+            del state.stack[-depth:]
+            state.backtracks += depth
             return
         why = ", ".join(f"{rule} {count}" for rule, count in sorted(deaths.items(), key=lambda kv: -kv[1]))
         state.stopped = (f"no candidate survived the window after frame {f} "
