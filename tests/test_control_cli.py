@@ -93,3 +93,13 @@ def test_repho_bench_tracker_reports_a_ratio_against_raw_rollout(capsys):
     payload = json.loads(capsys.readouterr().out)
     assert payload["candidates"] == 256 and payload["control_steps_per_candidate"] == 9
     assert payload["raw_physics_steps_per_s"] > 0 and 0 < payload["ratio"] < 5
+
+
+def test_benchmark_method_track_leaves_a_finished_run(tmp_path):
+    from repho.pipeline.methods import method_fn
+
+    short = tmp_path / "short.npz"
+    save(generate_example().slice(0, 5), short)
+    method_fn("track")(short, tmp_path / "run", 60.0, None, "cpu")
+    res = read_run_result(tmp_path / "run")
+    assert res.simulated.all() and res.output.num_frames == 5
