@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from repho.assets.scene import build_scene
-from repho.control.candidates import BatchOutcome, CandidateSimulator
+from repho.control.candidates import BatchOutcome, make_simulator
 from repho.control.config import TrackerConfig
 from repho.control.result import replay_controls
 from repho.control.search import END, SamplingTracker, _merge, new_search, result_of
@@ -35,8 +35,7 @@ def _problem():
 def _tracker(tc: TrackerConfig = SMALL, threads: int = 0, task=None):
     cfg, seq, scene, ref = _problem()
     backend = make_backend(scene, tc.samples, SimConfig(num_threads=threads))
-    masses = scene.model.body_mass[np.asarray(scene.joint_body)]
-    sim = CandidateSimulator(backend, ref, task or cfg.task, tc.cost, masses, cfg.sim.substeps)
+    sim = make_simulator(backend, scene, ref, task or cfg.task, tc, cfg.sim.substeps)
     return SamplingTracker(sim, tc), backend
 
 

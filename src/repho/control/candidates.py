@@ -16,12 +16,14 @@ import numpy as np
 import torch
 
 from repho.control import cost as C
-from repho.control.config import CostConfig
+from repho.control.config import CostConfig, TrackerConfig
+from repho.control.load import load_offsets
 from repho.sim.backend import SimBackend
 from repho.task import terminations as T
 from repho.task.config import TaskConfig
 from repho.task.observations import phys_state_from_frame
 from repho.task.reference import Reference, direction_index
+from repho.sim.state import StateLayout
 
 
 @dataclass(frozen=True, eq=False)
@@ -51,10 +53,12 @@ class CandidateSimulator:
     """Simulates batches of candidates of one reference and direction on one backend."""
 
     def __init__(self, backend: SimBackend, reference: Reference, task: TaskConfig, cost: CostConfig,
-                 body_masses: np.ndarray, substeps: int) -> None:
+                 body_masses: np.ndarray, substeps: int, target_bias: np.ndarray | None = None) -> None:
         """``body_masses`` (52,) kg of the SMPL-H bodies; ``substeps`` physics steps per control step
-        (for the physics-step count only)."""
+        (for the physics-step count only); ``target_bias`` (T, 153) offsets added to every
+        candidate's PD targets at each reference frame (the load feed-forward), None for none."""
         self.backend = backend
+        self.target_bias = None if target_bias is None else np.asarray(target_bias, dtype=np.float64)
         self.substeps = int(substeps)
         self.reference = reference
         self.task = task
@@ -116,7 +120,10 @@ class CandidateSimulator:
         for k in range(horizon):
             reached = frame + direction * (k + 1)
             f = torch.full((e,), reached, dtype=torch.long)
-            targets = ref.hinge[d, reached].reshape(1, -1).double().numpy() + offsets[pad, k]
+            nominal = ref.hinge[d, reached].reshape(1, -1).double().numpy()
+            if self.target_bias is not None:
+                nominal = nominal + self.target_bias[reached]
+            targets = nominal + offsets[pad, k]
             self.backend.step(targets)
             sim = self.backend.frame()
             phys = phys_state_from_frame(sim, ref.field)
@@ -170,3 +177,17 @@ def root_velocity_table(reference: Reference) -> torch.Tensor:
         vel = np.gradient(pos, 1.0 / reference.fps, axis=0) if pos.shape[0] > 1 else np.zeros_like(pos)
         out.append(sign * vel)
     return torch.as_tensor(np.stack(out), dtype=torch.float32)
+
+
+def make_simulator(backend: SimBackend, scene, reference: Reference, task: TaskConfig, cfg: TrackerConfig,
+                   substeps: int) -> CandidateSimulator:
+    """The :class:`CandidateSimulator` of a scene (a :class:`repho.assets.scene.Scene`): its body
+    masses and, with ``cfg.load_compensation``, the load feed-forward of the reference."""
+    masses = scene.model.body_mass[np.asarray(scene.joint_body)]
+    bias = None
+    if cfg.load_compensation:
+        t = reference.num_frames
+        bias = load_offsets(scene.model, StateLayout.from_scene(scene), reference.kinematic_states(np.arange(t), 1),
+                            reference.contact.cpu().numpy(), reference.object_pos[0].double().cpu().numpy(),
+                            reference.fps, cfg.lift_height)
+    return CandidateSimulator(backend, reference, task, cfg.cost, masses, substeps, bias)

@@ -116,6 +116,12 @@ class TrackerConfig:
     windows back, then searches them again wider)."""
     cost: CostConfig = dataclasses.field(default_factory=CostConfig)
     """Weights of the tracking cost."""
+    load_compensation: bool = True
+    """Add the feed-forward offsets that carry the held object's load
+    (:mod:`repho.control.load`) to every candidate's PD targets."""
+    lift_height: float = 0.05
+    """Metres above its lowest reference height from which the object counts as carried by the
+    hands alone (load compensation applies there)."""
 
     def __post_init__(self) -> None:
         if min(self.samples, self.elites, self.window, self.rounds, self.knots) < 1:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from repho.assets.scene import build_scene
-from repho.control.candidates import CandidateSimulator
+from repho.control.candidates import make_simulator
 from repho.control.result import TrackResult
 from repho.control.search import END, Progress, SamplingTracker, SearchState, new_search, result_of
 from repho.control.start_state import valid_start_state
@@ -128,8 +128,7 @@ def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: Tra
             last_save[0] = time.perf_counter()
 
     try:
-        masses = scene.model.body_mass[np.asarray(scene.joint_body)]
-        sim = CandidateSimulator(backend, problem.reference, cfg.task, cfg.control.cost, masses, cfg.sim.substeps)
+        sim = make_simulator(backend, scene, problem.reference, cfg.task, cfg.control, cfg.sim.substeps)
         tracker = SamplingTracker(sim, cfg.control)
         try:
             tracker.run(state, budget_s=budget_s, max_frames=max_frames, on_window=checkpoint, on_progress=on_progress)

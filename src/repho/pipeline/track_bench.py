@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from repho.control.candidates import CandidateSimulator
+from repho.control.candidates import make_simulator
 from repho.pipeline.track import TrackProblem
 from repho.presets import RunConfig
 from repho.sim.benchmark import raw_rollout_seconds
@@ -32,8 +32,7 @@ def tracker_throughput(problem: TrackProblem, cfg: RunConfig, repeats: int = 3, 
     offsets = 0.05 * rng.standard_normal((n, horizon, 153))
     targets = ref.hinge[0, 1].reshape(1, -1).double().numpy() + offsets[:, 0]
     backend = make_backend(scene, n, cfg.sim)
-    masses = scene.model.body_mass[np.asarray(scene.joint_body)]
-    sim = CandidateSimulator(backend, ref, cfg.task, tc.cost, masses, cfg.sim.substeps)
+    sim = make_simulator(backend, scene, ref, cfg.task, tc, cfg.sim.substeps)
     nstep = horizon * cfg.sim.substeps
     best = {"ours_wall": np.inf, "ours_cpu": np.inf, "raw_wall": np.inf, "raw_cpu": np.inf}
     try:
