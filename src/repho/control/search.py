@@ -137,10 +137,13 @@ class _Pool:
     """The best survivors of a window so far, best first (at most K)."""
 
     cost: np.ndarray
+    """(m,) cost of each survivor."""
     elite: np.ndarray
+    """(m,) index of the elite it started from."""
     knots: np.ndarray
+    """(m, knots, 153) its offset knots."""
     outcome: BatchOutcome
-    index: np.ndarray
+    """Its simulated window."""
 
     @property
     def size(self) -> int:
@@ -302,14 +305,13 @@ class SamplingTracker:
 def _merge(pool: _Pool | None, out: BatchOutcome, elite: np.ndarray, knots: np.ndarray, keep: int) -> _Pool:
     """The ``keep`` lowest-cost living candidates of ``pool`` and ``out`` (ties: earlier first)."""
     alive = np.flatnonzero(out.alive)
-    new = _Pool(cost=out.cost[alive], elite=elite[alive], knots=knots[alive], outcome=_rows(out, alive), index=alive)
+    new = _Pool(cost=out.cost[alive], elite=elite[alive], knots=knots[alive], outcome=_rows(out, alive))
     if pool is not None:
         new = _Pool(cost=np.concatenate([pool.cost, new.cost]), elite=np.concatenate([pool.elite, new.elite]),
-                    knots=np.concatenate([pool.knots, new.knots]), outcome=_concat(pool.outcome, new.outcome),
-                    index=np.concatenate([pool.index, new.index]))
+                    knots=np.concatenate([pool.knots, new.knots]), outcome=_concat(pool.outcome, new.outcome))
     order = np.argsort(new.cost, kind="stable")[:keep]
     return _Pool(cost=new.cost[order], elite=new.elite[order], knots=new.knots[order],
-                 outcome=_rows(new.outcome, order), index=new.index[order])
+                 outcome=_rows(new.outcome, order))
 
 
 def _rows(out: BatchOutcome, idx: np.ndarray) -> BatchOutcome:

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from repho.assets.scene import build_scene
+from repho.assets.scene import Scene, build_scene
 from repho.control.candidates import make_simulator
 from repho.control.result import TrackResult
 from repho.control.search import END, Progress, SamplingTracker, SearchState, new_search, result_of
@@ -71,8 +71,8 @@ class TrackProblem:
 
     sequence: HOISequence
     """The input at the control rate."""
-    scene: object
-    """The compiled :class:`repho.assets.scene.Scene`."""
+    scene: Scene
+    """The compiled scene."""
     layout: StateLayout
     """State layout of the scene."""
     reference: Reference
