@@ -1,12 +1,16 @@
 """The built-in example: a plausible walk-lift-carry-put-down made by code."""
 
+import mujoco
 import numpy as np
 import pytest
 
+from repho.assets.config import SceneConfig
+from repho.assets.scene import build_scene
 from repho.cli.main import main
 from repho.data.example import ExampleConfig, _wrist_on_face, generate_example
 from repho.data.sequence import load
 from repho.data.skeleton import JOINT_NAMES
+from repho.sim.state import StateLayout, reference_states
 
 J = {n: i for i, n in enumerate(JOINT_NAMES)}
 
@@ -17,7 +21,7 @@ def seq():
 
 
 def test_duration_and_labels(seq):
-    assert 4.0 <= seq.duration <= 6.0
+    assert 5.0 <= seq.duration <= 8.5
     assert seq.fps == 30.0
     held = seq.contact[:, 0]
     assert np.array_equal(seq.contact[:, 0], seq.contact[:, 1])
@@ -79,3 +83,59 @@ def test_no_hand_joint_inside_the_box_while_holding(seq):
     assert local[:, right, 1].max() <= -(half_width + 0.005)
     # ... and the nearest one touches (within the 1 cm contact distance of S.2 plus a finger radius).
     assert local[:, left, 1].min() <= half_width + 0.02
+
+
+TRUNK = ("Pelvis", "Torso", "Spine", "Chest")
+
+
+@pytest.fixture(scope="module")
+def scene_distances(seq):
+    """(scene, (T, G) signed distance of each humanoid collision geom to the box, names (G,)) of the reference."""
+    scene = build_scene(seq, SceneConfig())
+    model = scene.model
+    data = mujoco.MjData(model)
+    qpos = reference_states(seq, StateLayout.from_scene(scene)).qpos
+    box = [g for g in range(model.ngeom) if model.geom_bodyid[g] == scene.object_body]
+    human = [g for g in range(model.ngeom) if model.geom_bodyid[g] not in (0, scene.object_body)]
+    dist = np.empty((seq.num_frames, len(human)))
+    fromto = np.zeros(6)
+    for k in range(seq.num_frames):
+        data.qpos[:] = qpos[k]
+        mujoco.mj_kinematics(model, data)
+        for i, h in enumerate(human):
+            dist[k, i] = min(mujoco.mj_geomDistance(model, data, h, b, 0.2, fromto) for b in box)
+    names = [model.body(model.geom_bodyid[h]).name for h in human]
+    return scene, dist, names
+
+
+def test_no_humanoid_geom_inside_the_box_on_any_frame(seq, scene_distances):
+    _, dist, names = scene_distances
+    deepest = -dist.min(axis=1)  # (T,) deepest penetration per frame, metres
+    frame = int(deepest.argmax())
+    worst = names[int(dist[frame].argmin())]
+    assert deepest.max() < 5e-3, f"frame {frame}: {worst} {1000 * deepest.max():.1f} mm inside the box"
+    # ... and the palms really touch while holding: within the object's 1.5 cm contact margin.
+    held = seq.contact[:, 0]
+    palms = [i for i, n in enumerate(names) if n in ("L_Wrist", "R_Wrist")]
+    assert dist[np.ix_(held, palms)].max() < 0.015
+
+
+def test_box_is_carried_close_to_the_body(seq, scene_distances):
+    _, dist, names = scene_distances
+    carried = seq.contact[:, 0] & (seq.object_pos[:, 2] > seq.object_pos[:, 2].max() - 0.01)
+    trunk = [i for i, n in enumerate(names) if n in TRUNK]
+    assert carried.sum() > 20
+    assert dist[np.ix_(carried, trunk)].min(axis=1).max() < 0.05  # at most 5 cm in front of the belly
+
+
+def test_box_weight_and_lift_are_humanly_possible(seq, scene_distances):
+    scene, _, _ = scene_distances
+    assert 8.0 <= scene.object_mass <= 15.0  # kg, density 500 x volume
+    z = seq.object_pos[:, 2]
+    ground = z.min()
+    leaves = int(np.flatnonzero(z > ground + 1e-3)[0])
+    arrives = int(np.flatnonzero(z > z.max() - 1e-3)[0])
+    assert (arrives - leaves) / seq.fps >= 1.0  # seconds from the ground to carrying height
+    # The box moves smoothly: no jump when the hands take it or let go of it.
+    accel = np.linalg.norm(np.diff(seq.object_pos, 2, axis=0), axis=1) * seq.fps**2
+    assert accel.max() < 6.0  # m/s^2
