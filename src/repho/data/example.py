@@ -106,7 +106,9 @@ class ExampleConfig:
     step_height: float = 0.07
     """Apex of the swing foot above its planted height, metres."""
     palm_clearance: float = 0.013
-    """Distance from the box face to the hand joint nearest to it while holding (finger radius), metres."""
+    """Distance from the box face to the hand joint nearest to it while holding, metres: a little
+    more than the thumb's collision radius (1.2 cm on the default skeleton), so no finger is inside
+    the box."""
 
     def perturbed(self) -> ExampleConfig:
         """This config with the seed's small perturbations applied (identity for seed 0)."""
