@@ -1,11 +1,13 @@
 """The built-in example: a plausible walk-lift-carry-put-down made by code."""
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 import pytest
 
 from repho.assets.config import SceneConfig
-from repho.assets.scene import build_scene
+from repho.assets.scene import Scene, build_scene
 from repho.cli.main import main
 from repho.data.example import ExampleConfig, _wrist_on_face, generate_example
 from repho.data.sequence import load
@@ -86,30 +88,54 @@ def test_no_hand_joint_inside_the_box_while_holding(seq):
 
 
 TRUNK = ("Pelvis", "Torso", "Spine", "Chest")
+FEET = ("L_Ankle_geom", "R_Ankle_geom", "L_Toe_geom", "R_Toe_geom")
+
+
+@dataclass(frozen=True)
+class InScene:
+    """The reference posed in its MuJoCo scene, frame by frame."""
+
+    scene: Scene
+    """The scene of the example."""
+    dist: np.ndarray
+    """(T, G) signed distance of each humanoid collision geom to the box, metres (< 0: inside)."""
+    names: list[str]
+    """(G,) body of each of those geoms."""
+    com: np.ndarray
+    """(T, 3) centre of mass of the humanoid."""
+    feet_x: np.ndarray
+    """(T, 2) rearmost and foremost x of the foot and toe geoms (flat feet: world-aligned boxes)."""
 
 
 @pytest.fixture(scope="module")
-def scene_distances(seq):
-    """(scene, (T, G) signed distance of each humanoid collision geom to the box, names (G,)) of the reference."""
+def in_scene(seq):
     scene = build_scene(seq, SceneConfig())
     model = scene.model
     data = mujoco.MjData(model)
     qpos = reference_states(seq, StateLayout.from_scene(scene)).qpos
     box = [g for g in range(model.ngeom) if model.geom_bodyid[g] == scene.object_body]
     human = [g for g in range(model.ngeom) if model.geom_bodyid[g] not in (0, scene.object_body)]
+    feet = [model.geom(n).id for n in FEET]
     dist = np.empty((seq.num_frames, len(human)))
+    com = np.empty((seq.num_frames, 3))
+    feet_x = np.empty((seq.num_frames, 2))
     fromto = np.zeros(6)
     for k in range(seq.num_frames):
         data.qpos[:] = qpos[k]
         mujoco.mj_kinematics(model, data)
+        mujoco.mj_comPos(model, data)
         for i, h in enumerate(human):
             dist[k, i] = min(mujoco.mj_geomDistance(model, data, h, b, 0.2, fromto) for b in box)
+        com[k] = data.subtree_com[scene.joint_body[0]]
+        x = data.geom_xpos[feet, 0]
+        half = model.geom_size[feet, 0]
+        feet_x[k] = (x - half).min(), (x + half).max()
     names = [model.body(model.geom_bodyid[h]).name for h in human]
-    return scene, dist, names
+    return InScene(scene, dist, names, com, feet_x)
 
 
-def test_no_humanoid_geom_inside_the_box_on_any_frame(seq, scene_distances):
-    _, dist, names = scene_distances
+def test_no_humanoid_geom_inside_the_box_on_any_frame(seq, in_scene):
+    dist, names = in_scene.dist, in_scene.names
     deepest = -dist.min(axis=1)  # (T,) deepest penetration per frame, metres
     frame = int(deepest.argmax())
     worst = names[int(dist[frame].argmin())]
@@ -120,17 +146,16 @@ def test_no_humanoid_geom_inside_the_box_on_any_frame(seq, scene_distances):
     assert dist[np.ix_(held, palms)].max() < 0.015
 
 
-def test_box_is_carried_close_to_the_body(seq, scene_distances):
-    _, dist, names = scene_distances
+def test_box_is_carried_close_to_the_body(seq, in_scene):
+    dist, names = in_scene.dist, in_scene.names
     carried = seq.contact[:, 0] & (seq.object_pos[:, 2] > seq.object_pos[:, 2].max() - 0.01)
     trunk = [i for i, n in enumerate(names) if n in TRUNK]
     assert carried.sum() > 20
     assert dist[np.ix_(carried, trunk)].min(axis=1).max() < 0.05  # at most 5 cm in front of the belly
 
 
-def test_box_weight_and_lift_are_humanly_possible(seq, scene_distances):
-    scene, _, _ = scene_distances
-    assert 8.0 <= scene.object_mass <= 15.0  # kg, density 500 x volume
+def test_box_weight_and_lift_are_humanly_possible(seq, in_scene):
+    assert 8.0 <= in_scene.scene.object_mass <= 15.0  # kg, density 500 x volume
     z = seq.object_pos[:, 2]
     ground = z.min()
     leaves = int(np.flatnonzero(z > ground + 1e-3)[0])
@@ -139,3 +164,18 @@ def test_box_weight_and_lift_are_humanly_possible(seq, scene_distances):
     # The box moves smoothly: no jump when the hands take it or let go of it.
     accel = np.linalg.norm(np.diff(seq.object_pos, 2, axis=0), axis=1) * seq.fps**2
     assert accel.max() < 6.0  # m/s^2
+
+
+def test_centre_of_mass_over_the_feet_while_both_feet_are_down(seq, in_scene):
+    pos = seq.joint_positions()
+    ankle_speed = np.linalg.norm(np.diff(pos[:, [J["L_Ankle"], J["R_Ankle"]]], axis=0), axis=-1)
+    both_down = np.r_[True, (ankle_speed < 1e-4).all(axis=1)]
+    held = seq.contact[:, 0]
+    assert both_down[held].mean() > 0.5  # the squat, lift and put-down are among these frames
+    m_human, m_box = in_scene.scene.human_mass, in_scene.scene.object_mass
+    com_x = np.where(held, (m_human * in_scene.com[:, 0] + m_box * seq.object_pos[:, 0]) / (m_human + m_box),
+                     in_scene.com[:, 0])
+    behind_toes = in_scene.feet_x[both_down, 1] - com_x[both_down]
+    before_heels = com_x[both_down] - in_scene.feet_x[both_down, 0]
+    # Statically balanced with a margin (the lift's accelerations shift the pressure centre a little).
+    assert behind_toes.min() > 0.03 and before_heels.min() > 0.03

@@ -7,9 +7,11 @@ downloaded or licensed file. Tests and ``repho demo`` use it. With the defaults 
 
 The reference is meant to be something a person of this build can do, so that a simulated humanoid
 can track it: on every frame the humanoid's collision geoms (:mod:`repho.assets.humanoid_geoms`)
-stay outside the box (the palms touch its side faces, no arm, knee or chest segment is inside it;
-``tests/test_data_example.py`` checks this in MuJoCo), the box is gripped on the ground for a moment
-before it is lifted, and it is carried a few centimetres in front of the belly.
+stay outside the box (the palms touch its side faces, no arm, knee or chest segment is inside it),
+the centre of mass of body and box stays over the feet whenever both feet are on the ground (the
+hips go back in the squat), the box is gripped on the ground for a moment before it is lifted, and
+it is carried a few centimetres in front of the belly (``tests/test_data_example.py`` checks these
+in MuJoCo).
 
 How it is made (all kinematic, in the world z-up frame, heading +x):
 
@@ -61,7 +63,7 @@ class ExampleConfig:
     density of 500 kg/m^3 (Table S.1) the default box weighs 13.7 kg."""
     box_distance: float = 1.45
     """Initial distance of the box centre from the start (x), metres."""
-    grasp_forward: float = 0.40
+    grasp_forward: float = 0.34
     """Box centre in front of the standing pelvis when it is picked up and put down, metres."""
     walk_in_steps: int = 3
     """Steps taken to reach the box (the last one brings the feet together)."""
@@ -94,8 +96,9 @@ class ExampleConfig:
     out and down, so the arms come to the box from outside its side faces."""
     squat_pelvis_drop: float = 0.38
     """How far the pelvis drops in the squat, metres."""
-    squat_pelvis_back: float = 0.12
-    """How far the pelvis moves back over the feet in the squat (keeps the knees off the box), metres."""
+    squat_pelvis_back: float = 0.25
+    """How far the pelvis moves back over the feet in the squat, metres: keeps the knees off the box
+    and the centre of mass of body and box over the feet (the torso leans forward over the box)."""
     squat_lean: float = 1.25
     """Forward lean of the torso at the bottom of the squat, radians (spread over the spine)."""
     walk_pelvis_drop: float = 0.08
