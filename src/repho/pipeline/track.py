@@ -220,21 +220,20 @@ def _segments(result: TrackResult, t_all: int) -> list[Segment]:
 def errors_against_reference(problem: TrackProblem, result: TrackResult) -> dict:
     """Mean errors of the tracked frames against the targets the search followed (the input):
     MPJPE over the 22 body joints, root, object position (cm) and rotation (deg)."""
-    from repho.data.rotations import quat_to_matrix, rotation_angle_between
+    from repho.data.rotations import quat_to_matrix
+    from repho.eval import accuracy
 
     got = StateTargets(problem.scene)(result.states)
-    d = 0 if result.direction == 1 else 1
-    f = result.frames
-    ref = problem.reference
+    d, f, ref = (0 if result.direction == 1 else 1), result.frames, problem.reference
     want_pos = ref.body_pos[d, f].double().numpy()
-    want_obj = ref.object_pos[d, f].double().numpy()
     want_rot = quat_to_matrix(ref.object_quat[d, f].double().numpy())
-    angle = rotation_angle_between(quat_to_matrix(got.object_quat), want_rot)
     return {
-        "mpjpe_body_cm": round(100 * float(np.linalg.norm(got.body_pos[:, :22] - want_pos[:, :22], axis=-1).mean()), 2),
-        "root_cm": round(100 * float(np.linalg.norm(got.body_pos[:, 0] - want_pos[:, 0], axis=-1).mean()), 2),
-        "object_position_cm": round(100 * float(np.linalg.norm(got.object_pos - want_obj, axis=-1).mean()), 2),
-        "object_rotation_deg": round(float(np.degrees(angle).mean()), 2),
+        "mpjpe_body_cm": round(100 * float(accuracy.mpjpe(got.body_pos[:, :22], want_pos[:, :22]).mean()), 2),
+        "root_cm": round(100 * float(accuracy.object_position_error(got.body_pos[:, 0], want_pos[:, 0]).mean()), 2),
+        "object_position_cm": round(100 * float(accuracy.object_position_error(
+            got.object_pos, ref.object_pos[d, f].double().numpy()).mean()), 2),
+        "object_rotation_deg": round(float(np.degrees(accuracy.object_rotation_error(
+            quat_to_matrix(got.object_quat), want_rot)).mean()), 2),
     }
 
 
