@@ -116,9 +116,11 @@ class TrackerConfig:
     windows back, then searches them again wider)."""
     cost: CostConfig = dataclasses.field(default_factory=CostConfig)
     """Weights of the tracking cost."""
-    load_compensation: bool = True
+    load_compensation: bool = False
     """Add the feed-forward offsets that carry the held object's load
-    (:mod:`repho.control.load`) to every candidate's PD targets."""
+    (:mod:`repho.control.load`) to every candidate's PD targets. Off by default: on the built-in
+    example it tracked 64 frames with it against 79 without (seed 0, one run each, 10-minute budget,
+    docs/tracking.md)."""
     lift_height: float = 0.05
     """Metres above its lowest reference height from which the object counts as carried by the
     hands alone (load compensation applies there)."""
