@@ -14,10 +14,6 @@ import numpy as np
 from repho.assets.humanoid import joint_group
 from repho.control.config import OffsetSigmas
 
-NUM_HINGES = 153
-"""51 joints x 3 hinges, actuator order."""
-
-
 def hinge_sigmas(sigmas: OffsetSigmas) -> np.ndarray:
     """(153,) offset standard deviation of each hinge, from its joint's group."""
     per_joint = np.array([getattr(sigmas, joint_group(j)) for j in range(1, 52)], dtype=np.float64)

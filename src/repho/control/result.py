@@ -43,11 +43,6 @@ class TrackResult:
     state_dim: int
     """S."""
 
-    @property
-    def num_steps(self) -> int:
-        """Control steps of the trajectory."""
-        return int(self.targets.shape[0])
-
 
 def replay_controls(backend: SimBackend, start_state: np.ndarray, targets: np.ndarray) -> np.ndarray:
     """Open loop: from ``start_state`` (S,) apply ``targets`` (n, 153) in env 0 of ``backend``
