@@ -8,6 +8,7 @@ from recovery_toy_env import ToyRecoveryEnv
 
 from repho.recovery.buffers import FORWARD, init_direction
 from repho.recovery.result import FALLBACK, KinematicCheck, Segment, recover_result, restart_point
+from repho.recovery.tracker import PolicyTracker
 from repho.rl.config import PPOConfig
 from repho.rl.ppo import PPOAgent
 from repho.task.config import TerminationConfig
@@ -27,9 +28,13 @@ def setup():
     return env, agent, kin_states, bufs, kin
 
 
+def _tracker(env, agent):
+    return PolicyTracker({FORWARD: env}, {FORWARD: agent}, T)
+
+
 def test_whole_sequence_simulated_when_nothing_fails():
     env, agent, kin_states, bufs, kin = setup()
-    res = recover_result(env, agent, bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
+    res = recover_result(_tracker(env, agent), bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
     assert res.simulated.all() and res.fraction_simulated == 1.0
     assert res.segments == (Segment(0, T - 1, True, "end_of_sequence"),)
 
@@ -42,7 +47,7 @@ def test_failure_then_restart_from_buffer_with_fallback_between():
     bufs.self_.length[17, 2] = 6
     bufs.self_.state[17, 2] = kin_states[17] + 0.01
     assert restart_point(bufs, 10, 5) == (12, 0)
-    res = recover_result(env, agent, bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
+    res = recover_result(_tracker(env, agent), bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
     assert res.segments == (
         Segment(0, 9, True, "joints"),
         Segment(10, 16, False, FALLBACK),  # restart at 12 fails at once (12 is off too), next is 17
@@ -58,5 +63,5 @@ def test_failure_then_restart_from_buffer_with_fallback_between():
 def test_no_restart_point_gives_fallback_to_the_end():
     env, agent, kin_states, bufs, kin = setup()
     kin.joints[20:, :, 0] = 2.0
-    res = recover_result(env, agent, bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
+    res = recover_result(_tracker(env, agent), bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
     assert res.segments == (Segment(0, 19, True, "joints"), Segment(20, T - 1, False, FALLBACK))

@@ -17,7 +17,7 @@ from typing import Any
 from repho.assets.config import SceneConfig
 from repho.control.config import TrackerConfig
 from repho.errors import RephoError
-from repho.recovery.config import RecoveryConfig
+from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
 from repho.rl.config import PPOConfig
 from repho.sim.config import SimConfig
 from repho.task.config import TaskConfig
@@ -48,6 +48,8 @@ class RunConfig:
     """Adaptive sampling, buffers, dual propagation (S.3, Alg. 2/3)."""
     control: TrackerConfig
     """The sampling tracker (``repho track``): elites, samples, offsets, cost weights."""
+    search_recovery: SearchRecoveryConfig
+    """The recovery on the sampling tracker (``repho recover --tracker sampling``): epochs, budget."""
 
     def __post_init__(self) -> None:
         if self.rl.max_episode_length != self.task.termination.max_episode_length:
@@ -59,7 +61,7 @@ class RunConfig:
 
 STAGES: dict[str, type] = {
     "scene": SceneConfig, "sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig,
-    "control": TrackerConfig,
+    "control": TrackerConfig, "search_recovery": SearchRecoveryConfig,
 }
 """RunConfig field -> stage config class. A class with ``paper()`` / ``cpu()`` gives each preset
 from them (every stage has both); a class without them would be the same in every preset."""

@@ -9,6 +9,7 @@ import typer
 
 from repho.errors import RephoError
 from repho.presets import PRESETS, parse_overrides, resolve
+from repho.recovery.config import TRACKERS
 
 SET_HELP = "Override one config value, KEY=VALUE with a dotted key (e.g. rl.num_envs=32); repeatable."
 
@@ -30,16 +31,39 @@ def register(app: typer.Typer) -> None:
         overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
         budget_minutes: float = typer.Option(None, "--budget-minutes", help="Stop training after about this long."),
         no_video: bool = typer.Option(False, "--no-video", help="Do not render recover.mp4."),
+        tracker: str = typer.Option(None, "--tracker", help="sampling (searches controls, the cpu preset's "
+                                    "default) or ppo (the paper's policies, the paper preset's default)."),
     ) -> None:
         """Recover a physically plausible HOI from a noisy kinematic sequence (RePHO, S.3)."""
         from repho.data.loaders.registry import LoadOptions, load_sequence
         from repho.pipeline.recover import initial_policy, recover
+        from repho.pipeline.recover_search import recover_search
         from repho.pipeline.recovery_problem import build_recovery_problem
         from repho.pipeline.run_folder import create, reopen
         from repho.pipeline.train import set_max_epochs
 
         ablations = {"adaptive_sampling": not no_adaptive, "kinematic_update": not no_kin_update,
                      "forward_only": forward_only}
+        if tracker is not None and tracker not in TRACKERS:
+            raise RephoError(f"--tracker: {tracker!r}: choose one of {', '.join(TRACKERS)}")
+        if resume and tracker == "sampling":
+            raise RephoError(f"{out}: --resume: not available with --tracker sampling yet; start the run again")
+        if (tracker or resolve(preset).search_recovery.tracker) == "sampling" and not resume:
+            if init is not None:
+                raise RephoError("--init: the sampling tracker learns no policy; use it with --tracker ppo")
+            cfg = resolve(preset, parse_overrides(overrides))
+            cfg = dataclasses.replace(cfg, recovery=cfg.recovery.replace(**ablations))
+            if epochs is not None:
+                cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery,
+                                                                                   max_epochs=epochs))
+            seq = load_sequence(input_path, None, LoadOptions()).sequence
+            folder = create(out, cfg, input_path)
+            budget = None if budget_minutes is None else 60.0 * budget_minutes
+            with _PhaseBar() as bar:
+                summary = recover_search(seq, folder, cfg, budget_s=budget, on_phase=bar.update,
+                                         render=not no_video)
+            _print_summary(folder.root, summary)
+            return
         if resume:
             if no_adaptive or no_kin_update or forward_only or overrides:
                 raise RephoError(f"{out}: --resume: the run's stored config is used; drop the ablation flags and --set")
@@ -109,6 +133,29 @@ class _Bar:
         return False
 
 
+class _PhaseBar:
+    """A tqdm bar over the wall budget of the sampling recovery, its phase beside it."""
+
+    def __init__(self) -> None:
+        self.bar = None
+
+    def __enter__(self) -> _PhaseBar:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=None, unit="s", dynamic_ncols=True)
+        return self
+
+    def update(self, phase) -> None:
+        self.bar.total = int(round(phase.budget_s))
+        self.bar.n = int(min(phase.elapsed_s, phase.budget_s))
+        self.bar.set_description(phase.name, refresh=False)
+        self.bar.refresh()
+
+    def __exit__(self, *exc) -> bool:
+        self.bar.close()
+        return False
+
+
 def _print_summary(root: Path, summary: dict) -> None:
     outputs = summary["outputs"]
     print(f"run folder: {root}")
@@ -125,4 +172,5 @@ def _print_summary(root: Path, summary: dict) -> None:
         print(f"metrics:  {outputs['metrics']}")
     print(f"segments: {outputs['segments']}")
     print(f"plots:    {outputs['heatmap']}")
-    print(f"tensorboard --logdir {Path(root) / 'tb'}")
+    if (Path(root) / "tb").is_dir():
+        print(f"tensorboard --logdir {Path(root) / 'tb'}")

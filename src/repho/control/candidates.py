@@ -72,6 +72,11 @@ class CandidateSimulator:
         self.control_steps = 0
         """Candidate control steps simulated so far."""
 
+    def targets_changed(self) -> None:
+        """Call after the reference's targets were replaced (B_track update): the reference root
+        velocities of the cost are derived from them."""
+        self.root_velocity = root_velocity_table(self.reference)
+
     def run(self, states: np.ndarray, counters: np.ndarray, frame: int, direction: int,
             offsets: np.ndarray, window: int) -> BatchOutcome:
         """Simulate n <= capacity candidates.

@@ -99,6 +99,9 @@ class SearchState:
     """Wall time spent searching so far (all runs of this search together)."""
     windows: int = 0
     """Windows searched (committed or not)."""
+    failed_by: tuple[str, ...] = ()
+    """When it gave up: the S.6 rules (and ``nonfinite``) that killed the last window's candidates,
+    most frequent first; () otherwise."""
 
     @property
     def frame(self) -> int:
@@ -222,7 +225,9 @@ class SamplingTracker:
             del state.stack[-depth:]
             state.backtracks += depth
             return
-        why = ", ".join(f"{rule} {count}" for rule, count in sorted(deaths.items(), key=lambda kv: -kv[1]))
+        ranked = sorted(deaths.items(), key=lambda kv: -kv[1])
+        why = ", ".join(f"{rule} {count}" for rule, count in ranked)
+        state.failed_by = tuple(rule for rule, _ in ranked)
         state.stopped = (f"no candidate survived the window after frame {f} "
                          f"({self.cfg.retries + 1 - first_level} tries, {state.backtracks} backtracks used; "
                          f"candidates failed by: {why or 'none simulated'})")

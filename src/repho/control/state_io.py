@@ -46,7 +46,7 @@ def save_search_state(state: SearchState, path: Path) -> Path:
         "schema": SCHEMA, "direction": state.direction, "start_frame": state.start_frame,
         "end_frame": state.end_frame, "seed": state.seed, "backtracks": state.backtracks, "stopped": state.stopped,
         "control_steps": state.control_steps, "physics_steps": state.physics_steps, "seconds": state.seconds,
-        "windows": state.windows,
+        "windows": state.windows, "failed_by": list(state.failed_by),
     }
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
@@ -64,6 +64,8 @@ def load_search_state(path: Path) -> SearchState:
         raise input_error(path, None, f"unreadable search state ({exc})") from None
     if meta.get("schema") != SCHEMA:
         raise input_error(path, "schema", f"expected {SCHEMA!r}, got {meta.get('schema')!r}")
+    if "failed_by" not in meta:
+        raise input_error(path, "failed_by", "missing (a search state of an older repho: start the run again)")
     cuts = np.concatenate([[0], np.cumsum(data["node_steps"])])
     nodes = []
     for i in range(len(data["node_parent"])):
@@ -81,4 +83,5 @@ def load_search_state(path: Path) -> SearchState:
         visits={int(f): int(c) for f, c in zip(data["visit_frame"], data["visit_count"])},
         backtracks=int(meta["backtracks"]), stopped=str(meta["stopped"]), control_steps=int(meta["control_steps"]),
         physics_steps=int(meta["physics_steps"]), seconds=float(meta["seconds"]), windows=int(meta["windows"]),
+        failed_by=tuple(str(r) for r in meta["failed_by"]),
     )

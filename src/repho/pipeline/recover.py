@@ -43,6 +43,7 @@ from repho.presets import RunConfig, to_json
 from repho.recovery.buffers import FORWARD, direction_name, to_arrays
 from repho.recovery.plots import close_figure, length_heatmap
 from repho.recovery.result import RecoveryResult, merge_fallback, recover_result
+from repho.recovery.tracker import PolicyTracker
 from repho.recovery.trainer import RecoveryEpoch, RecoveryTrainer
 from repho.rl.checkpoint import load_checkpoint, save_checkpoint, set_rng_state
 from repho.rl.ppo import PPOAgent
@@ -189,7 +190,8 @@ def trainer_state(payload: dict[str, Any]) -> dict[str, Any]:
 def compute_result(problem: RecoveryProblem, trainer: RecoveryTrainer, env, cfg: RunConfig) -> RecoveryResult:
     """Forward inference from frame 0 with S.6 checked against the input (recovery/result.py)."""
     fwd = trainer.learners[FORWARD]
-    return recover_result(env, fwd.agent, fwd.bufs, fwd.kin, problem.kinematic_check, cfg.task.termination,
+    tracker = PolicyTracker({FORWARD: env}, {FORWARD: fwd.agent}, problem.num_frames)
+    return recover_result(tracker, fwd.bufs, fwd.kin, problem.kinematic_check, cfg.task.termination,
                           cfg.recovery.l_valid_1)
 
 
@@ -295,11 +297,19 @@ def _seed(seed: int) -> None:
 
 
 def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
-    """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): recover within ``budget_s``."""
+    """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): recover within ``budget_s``
+    on the preset's tracker (``search_recovery.tracker``: the cpu preset searches, the paper's
+    preset trains its policies)."""
     from repho.data.loaders.registry import LoadOptions, load_sequence
     from repho.pipeline.recovery_problem import build_recovery_problem
     from repho.pipeline.run_folder import create, reopen
     from repho.presets import resolve
+
+    if resolve(preset).search_recovery.tracker == "sampling":
+        from repho.pipeline import recover_search
+
+        recover_search.run_for_benchmark(input_path, run_dir, budget_s, init, preset)
+        return
 
     run_dir = Path(run_dir)
     if (run_dir / "config.json").is_file() and (run_dir / "checkpoints" / "last.pt").is_file():

@@ -27,7 +27,7 @@ from repho.sim.render import render_side_by_side, write_video
 from repho.sim.state import StateLayout, sequence_from_states
 from repho.task.config import TaskConfig
 from repho.task.env import TrackingEnv
-from repho.task.reference import StateTargets, build_reference
+from repho.task.reference import Reference, StateTargets, build_reference
 
 
 EnvFactory = Callable[[int, int, TaskConfig], RecoveryEnv]
@@ -65,6 +65,17 @@ def result_task_config(task: TaskConfig, num_frames: int) -> TaskConfig:
     return dataclasses.replace(task, termination=term)
 
 
+def kinematic_check(reference: Reference) -> KinematicCheck:
+    """The input as the S.6 rules see it, from a reference whose targets are still the input's."""
+    frames = torch.arange(reference.num_frames)
+    fwd = torch.ones(reference.num_frames, dtype=torch.long)
+    return KinematicCheck(
+        joints=reference.frames(frames, fwd).body_pos.cpu().numpy().astype(np.float64),
+        object_points=reference.reference_points(frames, fwd).cpu().numpy().astype(np.float64),
+        contact=reference.contact.cpu().numpy().astype(bool).copy(),
+    )
+
+
 def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
     """Scene and state layout of ``seq``; each :attr:`RecoveryProblem.open_envs` call builds a
     fresh :class:`repho.task.reference.Reference` shared by the envs of one run. ``seq`` is first
@@ -74,13 +85,7 @@ def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
     layout = StateLayout.from_scene(scene)
     reference = build_reference(seq, scene, cfg.task)
     frames = np.arange(seq.num_frames)
-    # this reference is never given to an env, so it keeps the input's targets
-    fwd = torch.ones(seq.num_frames, dtype=torch.long)
-    check = KinematicCheck(
-        joints=reference.frames(torch.as_tensor(frames), fwd).body_pos.cpu().numpy().astype(np.float64),
-        object_points=reference.reference_points(torch.as_tensor(frames), fwd).cpu().numpy().astype(np.float64),
-        contact=reference.contact.cpu().numpy().astype(bool),
-    )
+    check = kinematic_check(reference)  # this reference is never given to an env: it keeps the input
     targets_from_states = StateTargets(scene)
 
     def open_envs() -> EnvFactory:

@@ -101,3 +101,69 @@ class RecoveryConfig:
             # Alg. 3 runs 20 tracking-target updates in 2000 epochs; every 20 epochs keeps 10 in 200.
             track_period=20,
         )
+
+
+TRACKERS = ("ppo", "sampling")
+"""Trackers ``repho recover`` can run the recovery on (``--tracker``)."""
+
+
+@dataclass(frozen=True)
+class SearchRecoveryConfig:
+    """The recovery on a tracker that searches (``repho recover --tracker sampling``).
+
+    Algorithms 2-3 run unchanged; what changes is what an epoch is. A policy's epoch is one PPO
+    iteration of 1024 short rollouts; a search's rollout tracks until it gives up, minutes for a
+    whole clip, so an epoch here is :attr:`rollouts_per_epoch` searches per direction and a run has
+    a handful of epochs. The epoch-based values of :class:`RecoveryConfig` are replaced by the
+    ones below (the reason beside each); its thresholds in frames (gamma, L_valid, m, n1, n2) and
+    its ablation switches apply as they are.
+    """
+
+    tracker: str = "sampling"
+    """Which tracker ``repho recover`` uses by default: ``sampling`` (this config) or ``ppo``
+    (the paper's policies, :class:`RecoveryConfig` and ``rl``)."""
+    max_epochs: int = 3
+    """Epochs at most (the time budget usually ends the run first)."""
+    rollouts_per_epoch: int = 1
+    """Searches per direction per epoch. Epoch 1 starts the first at the direction's first frame
+    (frame 0 forward, T-1 backward) from the input, the others by Alg. 2."""
+    max_rollout_frames: int = 0
+    """Frames a search may track at most (0: to the direction's last frame)."""
+    traverse_rsi_epochs: int = 1
+    """Traverse_RSI_Epochs for the search (S.3: 30 of 2000 epochs). One epoch of traverse RSI: its
+    search from the first frame already passes every frame it can reach."""
+    min_valid_slots: int = 0
+    """Adaptive mode needs more than this many slots with L > L_valid,1 (S.3: 3, reached by 1024
+    rollouts per epoch; with one search per epoch, one long search is enough evidence)."""
+    cross_period: int = 1
+    """Epochs between inter-direction cross updates (Alg. 3: every 10 of 2000; here every epoch,
+    since there are only a few)."""
+    track_period: int = 1
+    """Epochs between tracking-target updates (Alg. 3: every 100 of 2000; here every epoch)."""
+    seconds_per_frame: float = 2.5
+    """Default wall budget per frame of the clip when no budget is given (300 frames: 12.5 min)."""
+
+    def __post_init__(self) -> None:
+        if self.tracker not in TRACKERS:
+            raise RephoError(f"SearchRecoveryConfig: tracker: must be one of {TRACKERS}, got {self.tracker!r}")
+        for name in ("max_epochs", "rollouts_per_epoch", "traverse_rsi_epochs", "cross_period", "track_period"):
+            if getattr(self, name) < 1:
+                raise RephoError(f"SearchRecoveryConfig: {name}: must be >= 1, got {getattr(self, name)}")
+        if self.max_rollout_frames < 0 or self.min_valid_slots < 0 or self.seconds_per_frame <= 0:
+            raise RephoError("SearchRecoveryConfig: max_rollout_frames and min_valid_slots >= 0, "
+                             "seconds_per_frame > 0 required")
+
+    def recovery_config(self, base: RecoveryConfig) -> RecoveryConfig:
+        """``base`` with its epoch-based values replaced by this config's."""
+        return base.replace(traverse_rsi_epochs=self.traverse_rsi_epochs, min_valid_slots=self.min_valid_slots,
+                            cross_period=self.cross_period, track_period=self.track_period)
+
+    @staticmethod
+    def paper() -> SearchRecoveryConfig:
+        """The paper's preset recovers with its PPO policies; these values apply to ``--tracker sampling``."""
+        return SearchRecoveryConfig(tracker="ppo")
+
+    @staticmethod
+    def cpu() -> SearchRecoveryConfig:
+        """The sampling tracker: the recovery that fits 2 CPU cores."""
+        return SearchRecoveryConfig()

@@ -1,7 +1,8 @@
-"""The recovered motion: forward-policy inference with failure detection against the input (S.6).
+"""The recovered motion: forward inference with failure detection against the input (S.6).
 
-The forward policy is rolled out deterministically from frame 0 (from the best stored state there)
-on an env whose tracking target is B_track^F and whose early termination is off; the S.6 rules
+The forward tracker (:class:`repho.recovery.tracker.Tracker`: the forward policy, deterministic,
+on an env whose early termination is off; or the sampling tracker) follows B_track^F from frame 0
+(from the best stored state there); the S.6 rules
 are then checked against the **kinematic input** (never a ground truth, S.6 last sentence) with
 :func:`repho.task.terminations.first_failure`. When a rule fires, the frames before it form a
 successful segment; the rollout continues from the best buffer state after the failure (the
@@ -12,15 +13,15 @@ result covers the whole sequence as simulated segments plus kinematic fallback.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from repho.data.sequence import HOISequence
 from repho.recovery.buffers import FORWARD, DirectionBuffers
-from repho.recovery.inference import InferenceRollout, infer
-from repho.recovery.protocols import RecoveryEnv
-from repho.rl.ppo import PPOAgent
+from repho.recovery.inference import InferenceRollout
+from repho.recovery.tracker import Tracker
 from repho.task.config import TerminationConfig
 from repho.task.terminations import earliest_failure, first_failure
 
@@ -114,13 +115,15 @@ def restart_point(bufs: DirectionBuffers, after: int, min_length: int) -> tuple[
 
 
 def recover_result(
-    env: RecoveryEnv, agent: PPOAgent, bufs: DirectionBuffers, kin_states: np.ndarray, kin: KinematicCheck,
-    cfg: TerminationConfig, min_restart_length: int,
+    tracker: Tracker, bufs: DirectionBuffers, kin_states: np.ndarray, kin: KinematicCheck,
+    cfg: TerminationConfig, min_restart_length: int, deadline: float | None = None,
 ) -> RecoveryResult:
     """Forward inference over the whole sequence with failure detection and restarts (module doc).
 
-    ``env``: forward, tracking B_track^F, S.6 early termination off, no time limit below T.
-    ``bufs``: the forward buffers; ``kin_states (T, D)``: K as forward states.
+    ``tracker``: its forward direction tracks B_track^F (a policy on an env with S.6 early
+    termination off and no time limit below T). ``bufs``: the forward buffers; ``kin_states (T, D)``:
+    K as forward states. ``deadline`` (``time.monotonic()`` seconds): rollouts get the time left
+    before it as their budget; once it has passed, the remaining frames are kinematic fallback.
     """
     t_all = len(kin_states)
     states = np.array(kin_states, dtype=np.float64, copy=True)
@@ -130,9 +133,17 @@ def recover_result(
     frame, slot = 0, int(np.argmax(bufs.self_.length[0]))
     start_state = bufs.self_.state[0, slot]
     while True:
-        run = infer(env, agent, frame, start_state, FORWARD, t_all)
+        left = None if deadline is None else deadline - time.monotonic()
+        if left is not None and left <= 0:
+            segments.append(Segment(frame, t_all - 1, False, FALLBACK))
+            break
+        run = tracker.rollout(frame, start_state, FORWARD, t_all, left)
         pos, rule = failure_position(run, kin, cfg)
         f = run.rollout.frames
+        if pos is None and f[-1] != t_all - 1 and (run.terminated or len(f) == 1):
+            # the tracker stopped by its own rules (against its target, not the input) or made no
+            # progress: its frames stand, the next frame fails
+            pos, rule = len(f), "+".join(run.causes) or "tracker"
         good = len(f) if pos is None else pos
         if good > 0:
             states[f[:good]] = run.rollout.states[:good]
@@ -145,12 +156,15 @@ def recover_result(
         if pos is None:  # stopped early without a failure: go on from where it stopped
             frame, start_state = int(f[-1]), run.rollout.states[-1]
             continue
-        failed_at = int(f[pos])
+        failed_at = int(f[pos]) if pos < len(f) else int(f[-1]) + 1
+        if failed_at > t_all - 1:
+            break
         nxt = restart_point(bufs, failed_at, min_restart_length)
         if nxt is None:
             segments.append(Segment(failed_at, t_all - 1, False, FALLBACK))
             break
-        segments.append(Segment(failed_at, nxt[0] - 1, False, FALLBACK))
+        if nxt[0] > failed_at:
+            segments.append(Segment(failed_at, nxt[0] - 1, False, FALLBACK))
         frame, start_state = nxt[0], bufs.self_.state[nxt[0], nxt[1]]
     return RecoveryResult(states, simulated, contact, tuple(_merge(segments)))
 

@@ -23,7 +23,7 @@ from repho.errors import RephoError
 from repho.recovery.buffers import DIRECTIONS, direction_name
 from repho.recovery.config import RecoveryConfig
 from repho.recovery.direction import DirectionLearner
-from repho.recovery.inference import infer
+from repho.recovery.tracker import PolicyTracker
 from repho.recovery.protocols import RecoveryEnv
 from repho.recovery.updates import best_state, inter_cross_update, track_update
 from repho.rl.config import PPOConfig
@@ -63,6 +63,9 @@ class RecoveryTrainer:
         self.directions = (1,) if cfg.forward_only else DIRECTIONS
         self.learners = {d: DirectionLearner(d, envs[d], agents[d], kin_states[d], ppo, cfg) for d in self.directions}
         self.infer_envs = {d: infer_envs[d] for d in self.directions}
+        self.tracker = PolicyTracker(self.infer_envs, {d: lr.agent for d, lr in self.learners.items()},
+                                     int(kin_states[1].shape[0]))
+        """The inference rollouts of Alg. 3 line 59 (the interface the sampling recovery shares)."""
         self.kin = {d: np.asarray(kin_states[d], dtype=np.float64) for d in self.directions}
         self.num_frames = int(self.kin[1].shape[0])
         self.epoch = 0
@@ -115,7 +118,7 @@ class RecoveryTrainer:
         """Alg. 3 lines 56-71 for direction ``d``; pushes the new targets to the envs."""
         lr = self.learners[d]
         t_best, s_best = best_state(lr.bufs)
-        run = infer(self.infer_envs[d], lr.agent, t_best, lr.bufs.self_.state[t_best, s_best], d, self.num_frames)
+        run = self.tracker.rollout(t_best, lr.bufs.self_.state[t_best, s_best], d, self.num_frames)
         opp = self.learners.get(-d)
         stats = track_update(lr.bufs, None if opp is None else opp.bufs, run.rollout.frames, run.rollout.states,
                              self.cfg, self.epoch)

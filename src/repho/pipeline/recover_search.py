@@ -1,0 +1,167 @@
+"""``repho recover --tracker sampling``: the RePHO recovery on the sampling tracker, in a run folder.
+
+:class:`repho.recovery.search_recovery.SearchRecovery` runs Algorithms 2-3 with searches as
+rollouts (:class:`repho.recovery.search_tracker.SearchTracker`), then the result pass. The wall
+budget (``--budget-minutes``, else ``search_recovery.seconds_per_frame`` x frames) is split: the
+epochs run while the time left exceeds the result pass's estimate (frames x the measured search
+time per frame; a third of the budget before anything is measured), the result pass gets the rest.
+
+Outputs in the run folder (besides config.json and run.json):
+
+| file | content |
+|---|---|
+| result.npz, result_frames.npz, input.npz | the run result contract (docs/architecture.md) |
+| segments.json | simulated frame ranges and what ended each (like Table S.5) |
+| buffers.npz | per frame and slot: L, R, writer direction, epoch, for each buffer and direction |
+| buffers_L.png | heatmap of L (frames x slots, both directions) |
+| recovery_log.json | every epoch's rollouts, Alg. 3 updates and timings |
+| recover.mp4 | input and result side by side (needs OpenGL) |
+| result.json | the summary ``repho recover`` prints |
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from repho.control.candidates import make_simulator
+from repho.control.start_state import valid_start_state
+from repho.data.sequence import HOISequence
+from repho.errors import RephoError
+from repho.pipeline.recovery_problem import kinematic_check
+from repho.pipeline.run_folder import RunFolder, write_result
+from repho.pipeline.run_result import write_run_result
+from repho.pipeline.track import TrackProblem, build_track_problem
+from repho.presets import RunConfig
+from repho.recovery.buffers import to_arrays
+from repho.recovery.plots import close_figure, length_heatmap
+from repho.recovery.result import RecoveryResult, merge_fallback
+from repho.recovery.search_recovery import Phase, SearchRecovery
+from repho.recovery.search_tracker import SearchTracker
+from repho.sim.config import RenderConfig
+from repho.sim.factory import make_backend
+from repho.sim.render import render_side_by_side, write_video
+from repho.sim.state import sequence_from_states
+from repho.task.reference import StateTargets
+from repho.utils.atomic import atomic_path, write_text_atomic
+
+SEGMENTS_JSON = "segments.json"
+BUFFERS_NPZ = "buffers.npz"
+HEATMAP_PNG = "buffers_L.png"
+LOG_JSON = "recovery_log.json"
+VIDEO_MP4 = "recover.mp4"
+
+
+def default_budget_s(cfg: RunConfig, num_frames: int) -> float:
+    """The wall budget of a run given none: ``seconds_per_frame`` x frames."""
+    return cfg.search_recovery.seconds_per_frame * num_frames
+
+
+def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s: float | None = None,
+                   on_phase: Callable[[Phase], None] | None = None, render: bool = True) -> dict[str, Any]:
+    """Recover ``seq`` into ``folder`` (module doc); returns the result.json summary."""
+    t0 = time.monotonic()
+    problem = build_track_problem(seq, cfg)
+    t_all = problem.sequence.num_frames
+    budget = default_budget_s(cfg, t_all) if budget_s is None else float(budget_s)
+    deadline = t0 + budget
+    check = kinematic_check(problem.reference)
+    backend = make_backend(problem.scene, cfg.control.samples, cfg.sim)
+    log: list[dict[str, Any]] = []
+
+    def phase(name: str) -> None:
+        if on_phase is not None:
+            on_phase(Phase(name, time.monotonic() - t0, budget))
+
+    try:
+        sim = make_simulator(backend, problem.scene, problem.reference, cfg.task, cfg.control, cfg.sim.substeps)
+        model, layout = problem.scene.model, problem.layout
+        tracker = SearchTracker(sim, cfg.control, problem.reference, StateTargets(problem.scene), layout.qvel,
+                                lambda s: valid_start_state(model, layout, s)[0],
+                                cfg.task.contact_point_distance, cfg.rl.seed)
+        kin = {d: problem.reference.kinematic_states(np.arange(t_all), d) for d in (1, -1)}
+        recovery = SearchRecovery(tracker, kin, cfg.recovery, cfg.search_recovery, cfg.rl.seed)
+        stopped_by = "max_epochs"
+        while recovery.epoch < cfg.search_recovery.max_epochs:
+            spf = tracker.stats.seconds_per_frame
+            reserve = budget / 3 if spf is None else spf * t_all
+            explore_deadline = deadline - reserve
+            if time.monotonic() >= explore_deadline:
+                stopped_by = "budget"
+                break
+            report = recovery.run_epoch(explore_deadline, phase)
+            log.append({"epoch": report.epoch, "seconds": round(report.seconds, 2), "counts": report.counts,
+                        "events": report.events})
+        phase("result")
+        res = recovery.result(check, cfg.task.termination, deadline)
+    finally:
+        backend.close()
+    outputs = write_outputs(folder.root, problem, recovery, res, log, render)
+    summary = {
+        "run_folder": str(folder.root),
+        "tracker": "sampling",
+        "epochs": recovery.epoch,
+        "stopped_by": stopped_by,
+        "budget_s": round(budget, 1),
+        "fraction_simulated": res.fraction_simulated,
+        "segments": res.to_json()["segments"],
+        "buffers": recovery.summary(),
+        "searches": {"rollouts": tracker.stats.rollouts, "frames": tracker.stats.frames,
+                     "cache_hits": tracker.cache.hits, "control_steps": tracker.stats.control_steps,
+                     "seconds": round(tracker.stats.seconds, 1)},
+        "outputs": {k: str(v) for k, v in outputs.items()},
+        "wall_s": round(time.monotonic() - t0, 1),
+    }
+    write_result(folder, summary)
+    return summary
+
+
+def write_outputs(root: Path, problem: TrackProblem, recovery: SearchRecovery, res: RecoveryResult,
+                  log: list[dict[str, Any]], render: bool) -> dict[str, Path]:
+    """Every output file of the module table but result.json; returns name -> path."""
+    seq = problem.sequence
+    out = merge_fallback(sequence_from_states(problem.layout, res.states, seq), seq, res.simulated)
+    write_text_atomic(root / SEGMENTS_JSON, json.dumps(res.to_json(), indent=2) + "\n")
+    write_text_atomic(root / LOG_JSON, json.dumps(log, indent=2) + "\n")
+    arrays: dict[str, np.ndarray] = {}
+    for bufs in recovery.bufs.values():
+        arrays.update(to_arrays(bufs, with_states=False))
+    with atomic_path(root / BUFFERS_NPZ) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+    fig = length_heatmap(list(recovery.bufs.values()), recovery.epoch)
+    with atomic_path(root / HEATMAP_PNG) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    close_figure(fig)
+    paths = {"segments": root / SEGMENTS_JSON, "buffers": root / BUFFERS_NPZ, "heatmap": root / HEATMAP_PNG,
+             "log": root / LOG_JSON}
+    if render:
+        kin = problem.reference.kinematic_states(np.arange(seq.num_frames), 1)
+        q = problem.layout.qpos
+        try:
+            images = render_side_by_side(problem.scene.model, [kin[:, q], res.states[:, q]], ["input", "result"],
+                                         seq.root_pos, RenderConfig())
+            paths["video"] = write_video(images, root / VIDEO_MP4, seq.fps)
+        except RephoError as exc:  # no OpenGL here: the run's results stand without the video
+            print(f"repho: {VIDEO_MP4} not rendered: {exc}", flush=True)
+    write_run_result(root, out, seq, res.simulated, res.hand_contact)
+    paths["result"] = root / "result.npz"
+    return paths
+
+
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+    """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): recover within ``budget_s``
+    (``init`` is unused: the sampling tracker learns no policy). No video."""
+    from repho.data.loaders.registry import LoadOptions, load_sequence
+    from repho.pipeline.run_folder import create
+    from repho.presets import resolve
+
+    cfg = resolve(preset)
+    seq = load_sequence(Path(input_path), None, LoadOptions()).sequence
+    folder = create(Path(run_dir), cfg, Path(input_path))
+    recover_search(seq, folder, cfg, budget_s=budget_s, render=False)

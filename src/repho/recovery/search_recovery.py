@@ -1,0 +1,189 @@
+"""Algorithms 2-3 on a tracker that searches (:class:`repho.recovery.search_tracker.SearchTracker`).
+
+The buffers, the start sampling, the buffer updates and the result are the very functions the PPO
+recovery uses (:mod:`repho.recovery.buffers`, :mod:`.sampling`, :mod:`.updates`, :mod:`.result`);
+what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
+
+- **epoch** e: per direction, Alg. 2 lines 10-12 (the switch to adaptive mode), the contact
+  table of Eq. 10, then :attr:`SearchRecoveryConfig.rollouts_per_epoch` rollouts, each one search
+  from a start chosen by Alg. 2 lines 13-20 (epoch 1: the first from the direction's first frame,
+  where the result starts, with the input K there), each followed by the intra-direction update
+  of lines 23-39 on what it passed;
+- every ``cross_period`` epochs the inter-direction cross update (Alg. 3 lines 41-53), every
+  ``track_period`` epochs the tracking-target update (lines 54-73): a rollout of each direction
+  from its best stored state, whose states replace B_track where the stricter conditions hold;
+  the new targets go into the reference the searches read;
+- **result**: the forward rollout from frame 0 with restarts from buffer states, S.6 checked
+  against the input (:func:`repho.recovery.result.recover_result`), given the time left.
+
+Nothing here knows how a rollout is made: it only calls the :class:`~repho.recovery.tracker.Tracker`
+interface, so the same driver runs on any tracker (the tests drive it with a toy one).
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from repho.recovery.buffers import DIRECTIONS, FORWARD, DirectionBuffers, direction_name, init_direction
+from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
+from repho.recovery.contact_points import contact_table
+from repho.recovery.inference import InferenceRollout
+from repho.recovery.result import KinematicCheck, RecoveryResult, recover_result
+from repho.recovery.sampling import DirectionSampler, Starts, maybe_switch, new_sampler, sample_starts
+from repho.recovery.tracker import Tracker
+from repho.recovery.updates import best_state, inter_cross_update, intra_update, track_update
+from repho.task.config import TerminationConfig
+
+
+@dataclass
+class SearchEpoch:
+    """What one epoch did."""
+
+    epoch: int
+    """Epochs completed, this one included."""
+    seconds: float
+    """Wall time of the epoch."""
+    counts: dict[str, int] = field(default_factory=dict)
+    """``<direction>/<name>``: rollouts, frames tracked, self / cross writes; ``cross/...``,
+    ``track/...``: Alg. 3 writes."""
+    events: list[str] = field(default_factory=list)
+    """Human-readable notes: each rollout's range and end, mode switches, Alg. 3 updates."""
+
+
+@dataclass(frozen=True)
+class Phase:
+    """Where the recovery is, for a progress bar."""
+
+    name: str
+    """``epoch N: forward``, ``epoch N: backward``, ``track update``, ``result``."""
+    elapsed_s: float
+    """Wall time since the run started."""
+    budget_s: float
+    """The run's wall budget."""
+
+
+class SearchRecovery:
+    """Buffers and samplers of both directions (one with ``forward_only``) over one tracker."""
+
+    def __init__(self, tracker: Tracker, kin_states: dict[int, np.ndarray], cfg: RecoveryConfig,
+                 schedule: SearchRecoveryConfig, seed: int) -> None:
+        """``kin_states``: per direction, K as (T, D) simulator states in that direction's time."""
+        self.tracker = tracker
+        self.cfg = schedule.recovery_config(cfg)
+        self.schedule = schedule
+        self.directions = (FORWARD,) if cfg.forward_only else DIRECTIONS
+        self.kin = {d: np.asarray(kin_states[d], dtype=np.float64) for d in self.directions}
+        self.num_frames = int(self.kin[FORWARD].shape[0])
+        self.bufs: dict[int, DirectionBuffers] = {d: init_direction(self.kin[d], d) for d in self.directions}
+        self.samplers: dict[int, DirectionSampler] = {d: new_sampler(d) for d in self.directions}
+        self.rng = np.random.default_rng(seed)
+        self.epoch = 0
+        """Epochs completed."""
+
+    # ------------------------------------------------------------------------------- epochs
+    def run_epoch(self, deadline: float, on_phase: Callable[[str], None] | None = None) -> SearchEpoch:
+        """One epoch (module doc); rollouts get the time left before ``deadline`` (monotonic s)."""
+        t0 = time.monotonic()
+        self.epoch += 1
+        report = SearchEpoch(self.epoch, 0.0)
+        tally: Counter[str] = Counter()
+        for d in self.directions:
+            name = direction_name(d)
+            bufs, sampler = self.bufs[d], self.samplers[d]
+            if maybe_switch(sampler, bufs, self.epoch, self.cfg):
+                report.events.append(f"{name}: adaptive sampling from epoch {self.epoch}")
+            self.tracker.set_contact_table(d, contact_table(bufs.self_.cp, bufs.self_.length))
+            if on_phase is not None:
+                on_phase(f"epoch {self.epoch}: {name}")
+            starts = self._starts(d)
+            for i in range(len(starts.frames)):
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    break
+                frame = int(starts.frames[i])
+                run = self.tracker.rollout(frame, starts.states[i], d, self._max_steps(), left)
+                stats = intra_update(bufs, run.rollout, self.cfg, sampler.adaptive, self.epoch, self.kin[d])
+                tally[f"{name}/rollouts"] += 1
+                tally[f"{name}/frames"] += run.rollout.steps
+                tally[f"{name}/self_writes"] += stats.self_writes
+                tally[f"{name}/cross_writes"] += stats.cross_writes
+                report.events.append(f"{name}: {frame} -> {run.rollout.t_end} ({_ending(run)})")
+        if not self.cfg.forward_only and self.epoch % self.cfg.cross_period == 0:
+            written = inter_cross_update(self.bufs[1], self.bufs[-1], self.cfg, self.epoch, self.kin,
+                                         self.tracker.time_reversed)
+            for d, n in written.items():
+                tally[f"cross/{direction_name(d)}"] += n
+            report.events.append(f"cross update: {written[1]} forward / {written[-1]} backward slot-3 writes")
+        if self.cfg.kinematic_update and self.epoch % self.cfg.track_period == 0:
+            if on_phase is not None:
+                on_phase(f"epoch {self.epoch}: tracking targets")
+            for d in self.directions:
+                own, opp = self.track_update(d, deadline)
+                tally[f"track/{direction_name(d)}_own"] += own
+                tally[f"track/{direction_name(d)}_opponent"] += opp
+                report.events.append(f"tracking target from {direction_name(d)}: {own} own / {opp} opponent frames")
+        report.counts = dict(tally)
+        report.seconds = time.monotonic() - t0
+        return report
+
+    def _starts(self, d: int) -> Starts:
+        n = self.schedule.rollouts_per_epoch
+        if self.epoch > 1:
+            return sample_starts(self.samplers[d], self.bufs[d], self.kin[d], n, self.rng)
+        first = 0 if d == FORWARD else self.num_frames - 1
+        rest = sample_starts(self.samplers[d], self.bufs[d], self.kin[d], n - 1, self.rng) if n > 1 else None
+        frames = np.array([first], dtype=np.int64)
+        states = self.kin[d][[first]]
+        cps = np.full((1, self.bufs[d].self_.cp.shape[2]), -1, dtype=np.int32)
+        if rest is None:
+            return Starts(frames=frames, slots=np.array([-1]), states=states, cps=cps)
+        return Starts(frames=np.concatenate([frames, rest.frames]), slots=np.concatenate([[-1], rest.slots]),
+                      states=np.concatenate([states, rest.states]), cps=np.concatenate([cps, rest.cps]))
+
+    def _max_steps(self) -> int:
+        cap = self.schedule.max_rollout_frames
+        return cap if cap > 0 else self.num_frames
+
+    def track_update(self, d: int, deadline: float) -> tuple[int, int]:
+        """Alg. 3 lines 56-71 for direction ``d``: the rollout from its best stored state, the
+        buffer writes, and the new targets handed to the tracker."""
+        bufs = self.bufs[d]
+        t_best, s_best = best_state(bufs)
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return 0, 0
+        run = self.tracker.rollout(t_best, bufs.self_.state[t_best, s_best], d, self.num_frames, left)
+        opp = self.bufs.get(-d)
+        stats = track_update(bufs, opp, run.rollout.frames, run.rollout.states, self.cfg, self.epoch)
+        for x in (d, -d):
+            if x in self.bufs:
+                tb = self.bufs[x].track
+                frames = np.flatnonzero((tb.epoch == self.epoch) & (tb.writer == d))
+                if len(frames):
+                    self.tracker.set_tracking_target(x, frames, tb.state[frames], d)
+        return stats.own_writes, stats.opponent_writes
+
+    # ------------------------------------------------------------------------------- result
+    def result(self, kin: KinematicCheck, termination: TerminationConfig, deadline: float | None) -> RecoveryResult:
+        """The forward rollout from frame 0 with restarts, S.6 against the input (module doc)."""
+        fwd = self.bufs[FORWARD]
+        self.tracker.set_contact_table(FORWARD, contact_table(fwd.self_.cp, fwd.self_.length))
+        return recover_result(self.tracker, fwd, self.kin[FORWARD], kin, termination, self.cfg.l_valid_1, deadline)
+
+    def summary(self) -> dict[str, object]:
+        """Buffer facts per direction, for result.json."""
+        return {direction_name(d): {"adaptive": self.samplers[d].adaptive,
+                                    "mean_L": float(b.self_.length.mean()), "max_L": int(b.self_.length.max()),
+                                    "track_replaced": int((b.track.writer != 0).sum())}
+                for d, b in self.bufs.items()}
+
+
+def _ending(run: InferenceRollout) -> str:
+    if run.terminated:
+        return "gave up: " + ("+".join(run.causes) or "no survivor")
+    return "ended"

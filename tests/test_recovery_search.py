@@ -1,0 +1,95 @@
+"""Algorithms 2-3 on a searching tracker (recovery/search_recovery.py), driven by a toy tracker."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from recovery_toy_tracker import ToyTracker, kinematic_states
+
+from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
+from repho.recovery.result import END, FALLBACK, KinematicCheck, Segment
+from repho.recovery.search_recovery import SearchRecovery
+from repho.task.config import TerminationConfig
+
+T = 100
+NOISY_FWD = 30
+"""The forward search gives up here (its target is noisy) ..."""
+NOISY_BWD = 10
+"""... and the backward one here, so the backward search reaches frame 30 from 99 (69 frames > n2)."""
+
+
+def _kin() -> KinematicCheck:
+    return KinematicCheck(joints=np.tile([0.0, 0.0, 1.0], (T, 52, 1)), object_points=np.zeros((T, 4, 3)),
+                          contact=np.zeros((T, 2), dtype=bool))
+
+
+def _recovery(cfg: RecoveryConfig = RecoveryConfig.paper(), **schedule) -> tuple[SearchRecovery, ToyTracker]:
+    tracker = ToyTracker(T, noisy_forward=(NOISY_FWD,), noisy_backward=(NOISY_BWD,))
+    return SearchRecovery(tracker, kinematic_states(T), cfg, SearchRecoveryConfig(**schedule), seed=0), tracker
+
+
+def _run(rec: SearchRecovery, epochs: int):
+    far = time.monotonic() + 3600
+    reports = [rec.run_epoch(far) for _ in range(epochs)]
+    return reports, rec.result(_kin(), TerminationConfig(), far)
+
+
+def test_epoch_one_starts_each_direction_at_its_first_frame_and_updates_only_the_start():
+    rec, tracker = _recovery()
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert tracker.calls[:2] == [(0, 1), (T - 1, -1)]
+    assert report.events[:2] == [f"forward: 0 -> {NOISY_FWD - 1} (gave up: object)",
+                                 f"backward: {T - 1} -> {NOISY_BWD + 1} (gave up: object)"]
+    fwd, bwd = rec.bufs[1].self_.length, rec.bufs[-1].self_.length
+    assert fwd[0].max() == NOISY_FWD - 1 and np.count_nonzero(fwd) == 1  # traverse mode: U = {t_start}
+    assert bwd[T - 1].max() == T - 1 - (NOISY_BWD + 1) and np.count_nonzero(bwd) == 1
+
+
+def test_a_frame_the_forward_search_cannot_pass_is_crossed_with_backward_states():
+    rec, tracker = _recovery()
+    rec.run_epoch(time.monotonic() + 60)
+    # Alg. 3 line 69: frames the backward search reached after more than n2 = 60 frames
+    assert tracker.replaced[1] == set(range(NOISY_BWD + 1, T - 1 - RecoveryConfig().n2))
+    assert NOISY_FWD in tracker.replaced[1]
+    reports, res = _run(rec, 1)
+    assert "forward: adaptive sampling from epoch 2" in reports[0].events
+    assert f"forward: 0 -> {T - 1} (ended)" in reports[0].events
+    assert res.segments == (Segment(0, T - 1, True, END),)
+    # in adaptive mode a long rollout updates every frame it passed (Alg. 2 line 23)
+    assert (rec.bufs[1].self_.length.max(axis=1)[: T - 1] > 0).all()
+
+
+def test_without_the_backward_direction_the_noisy_frame_stays_a_failure():
+    rec, tracker = _recovery(RecoveryConfig.paper().replace(forward_only=True))
+    _, res = _run(rec, 3)
+    assert tracker.replaced[1] == set()  # its own rollout is too short for line 66 (L <= n1)
+    assert res.segments == (Segment(0, NOISY_FWD - 1, True, "object"), Segment(NOISY_FWD, T - 1, False, FALLBACK))
+    assert res.simulated.sum() == NOISY_FWD
+
+
+def test_without_the_kinematic_update_the_targets_stay_the_input():
+    rec, tracker = _recovery(RecoveryConfig.paper().replace(kinematic_update=False))
+    _, res = _run(rec, 2)
+    assert tracker.replaced == {1: set(), -1: set()}
+    assert not res.simulated[NOISY_FWD]
+    np.testing.assert_array_equal(rec.bufs[1].self_.state, np.repeat(kinematic_states(T)[1][:, None], 3, axis=1))
+
+
+def test_the_cross_update_seeds_the_forward_slot_3_with_reversed_backward_states():
+    rec, _ = _recovery()
+    _run(rec, 2)
+    slot3 = rec.bufs[1].self_
+    written = np.flatnonzero(slot3.writer[:, 2] == -1)
+    assert len(written) > 0
+    # a backward state written into the forward buffer has its velocities reversed (the toy's column 1)
+    assert (slot3.state[written, 2, 1] == 1.0).all()
+    assert (slot3.state[written, 2, 0] == written).all()
+
+
+def test_no_time_left_gives_kinematic_fallback_everywhere():
+    rec, tracker = _recovery()
+    report = rec.run_epoch(time.monotonic() - 1.0)
+    assert tracker.calls == [] and report.counts.get("forward/rollouts", 0) == 0
+    res = rec.result(_kin(), TerminationConfig(), time.monotonic() - 1.0)
+    assert res.segments == (Segment(0, T - 1, False, FALLBACK),) and not res.simulated.any()
