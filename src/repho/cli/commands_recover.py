@@ -89,14 +89,17 @@ def register(app: typer.Typer) -> None:
     @app.command("demo")
     def demo_cmd(
         out: Path = typer.Option(..., "--out", help="Run folder."),
-        minutes: float = typer.Option(12.0, "--minutes", help="Training budget (the whole demo ends within ~15 minutes on 2 cores)."),
+        minutes: float = typer.Option(9.0, "--minutes", help="Recovery budget (the whole demo ends within ~10 minutes on 2 cores)."),
         noise: str = typer.Option("medium", "--noise", help="Noise level added to the example (low, medium, high)."),
+        tracker: str = typer.Option("sampling", "--tracker", help="sampling (searches controls) or ppo (trains the paper's policies)."),
     ) -> None:
         """Recover a noisy version of the built-in example with the cpu preset."""
         from repho.pipeline.demo import run_demo
 
-        with _Bar(None) as bar:
-            summary = run_demo(out, 60.0 * minutes, noise, on_progress=bar.update)
+        if tracker not in TRACKERS:
+            raise RephoError(f"--tracker: {tracker!r}: choose one of {', '.join(TRACKERS)}")
+        with (_PhaseBar() if tracker == "sampling" else _Bar(None)) as bar:
+            summary = run_demo(out, 60.0 * minutes, noise, tracker, on_progress=bar.update)
         _print_summary(Path(summary["run_folder"]), summary)
 
 

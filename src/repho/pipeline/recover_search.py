@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from repho.control.candidates import make_simulator
+from repho.control.search import Progress
 from repho.control.start_state import valid_start_state
 from repho.data.sequence import HOISequence
 from repho.errors import RephoError
@@ -74,9 +75,16 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
     backend = make_backend(problem.scene, cfg.control.samples, cfg.sim)
     log: list[dict[str, Any]] = []
 
+    current = ["start"]
+
     def phase(name: str) -> None:
+        current[0] = name
         if on_phase is not None:
             on_phase(Phase(name, time.monotonic() - t0, budget))
+
+    def window(p: Progress) -> None:
+        if on_phase is not None:
+            on_phase(Phase(f"{current[0]}, frame {p.frame}", time.monotonic() - t0, budget))
 
     try:
         sim = make_simulator(backend, problem.scene, problem.reference, cfg.task, cfg.control, cfg.sim.substeps)
@@ -84,6 +92,7 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
         tracker = SearchTracker(sim, cfg.control, problem.reference, StateTargets(problem.scene), layout.qvel,
                                 lambda s: valid_start_state(model, layout, s)[0],
                                 cfg.task.contact_point_distance, cfg.rl.seed)
+        tracker.on_progress = window
         kin = {d: problem.reference.kinematic_states(np.arange(t_all), d) for d in (1, -1)}
         recovery = SearchRecovery(tracker, kin, cfg.recovery, cfg.search_recovery, cfg.rl.seed)
         stopped_by = "max_epochs"

@@ -60,7 +60,8 @@ class Phase:
     """Where the recovery is, for a progress bar."""
 
     name: str
-    """``epoch N: forward``, ``epoch N: backward``, ``track update``, ``result``."""
+    """``epoch N: forward``, ``epoch N: backward``, ``epoch N: tracking targets``, ``result``, with
+    ``, frame F`` while a search runs."""
     elapsed_s: float
     """Wall time since the run started."""
     budget_s: float

@@ -31,7 +31,7 @@ import torch
 
 from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
-from repho.control.search import BUDGET, END, SamplingTracker, new_search, result_of
+from repho.control.search import BUDGET, END, Progress, SamplingTracker, new_search, result_of
 from repho.recovery.buffers import HAND_JOINTS
 from repho.recovery.contact_points import contact_points
 from repho.recovery.inference import InferenceRollout
@@ -106,6 +106,8 @@ class SearchTracker:
         self.stats = SearchRolloutStats()
         self.last_stopped = ""
         """Why the last search stopped (its message when it gave up)."""
+        self.on_progress: Callable[[Progress], None] | None = None
+        """Called after every window of every search (a progress bar)."""
 
     # ---------------------------------------------------------------------------- Tracker
     def rollout(self, frame: int, state: np.ndarray, direction: int, max_steps: int,
@@ -121,7 +123,7 @@ class SearchTracker:
         # the search ends at the frame max_steps away (its window and look-ahead are cut there)
         search = new_search(start, frame, frame + direction * max_steps, direction, self.seed)
         if max_steps > 0:
-            self.search.run(search, budget_s=budget_s)
+            self.search.run(search, budget_s=budget_s, on_progress=self.on_progress)
         res = result_of(search)
         self.last_stopped = search.stopped
         self.stats.rollouts += 1

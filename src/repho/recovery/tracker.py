@@ -38,7 +38,10 @@ class Tracker(Protocol):
         """Start from ``state (D,)`` at reference ``frame`` and track direction ``direction``'s
         target for at most ``max_steps`` steps (and about ``budget_s`` seconds when given); stop
         at the first S.6 failure against the tracking target, the physics failing, or the
-        direction's last frame. Row 0 of the result is the start state."""
+        direction's last frame. Row 0 of the result is the start state. A stop by a rule sets
+        ``terminated`` and ``causes``; its last row is where it stopped: for a policy the step on
+        which the rule fired, for a search the last frame a candidate reached alive (failed
+        candidates are never kept)."""
         ...
 
     def set_tracking_target(self, direction: int, frames: np.ndarray, states: np.ndarray,
