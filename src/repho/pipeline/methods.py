@@ -29,8 +29,14 @@ PIPELINE_ENTRIES = {
     "baseline": "repho.pipeline.train",
     "recover": "repho.pipeline.recover",
     "track": "repho.pipeline.track",
+    "recover_no_backward": "repho.pipeline.recover_search:run_no_backward",
+    "recover_no_kin_update": "repho.pipeline.recover_search:run_no_kinematic_update",
+    "recover_no_adaptive": "repho.pipeline.recover_search:run_no_adaptive_sampling",
 }
-"""Method -> module whose ``run_for_benchmark`` runs it (``repho train`` / ``repho recover``)."""
+"""Method -> module whose ``run_for_benchmark`` runs it (``repho train`` / ``repho recover``), or
+``module:function`` for another entry of the same signature. ``track`` is the sampling tracker's
+baseline (one forward search over the input, no buffers, no backward direction, no target
+updates); the ``recover_no_*`` methods are the ablations of the recovery on the sampling tracker."""
 
 METHODS = ("kinematic",) + tuple(PIPELINE_ENTRIES)
 """Method names in table order."""
@@ -42,9 +48,9 @@ def method_fn(name: str) -> MethodFn:
         return kinematic
     if name not in PIPELINE_ENTRIES:
         raise RephoError(f"--methods: unknown method {name!r}; choose from {', '.join(METHODS)}")
-    module = PIPELINE_ENTRIES[name]
+    module, _, attr = PIPELINE_ENTRIES[name].partition(":")
     try:
-        fn = getattr(importlib.import_module(module), "run_for_benchmark")
+        fn = getattr(importlib.import_module(module), attr or "run_for_benchmark")
     except (ImportError, AttributeError):
         raise RephoError(f"--methods: {name} needs {module}.run_for_benchmark, which this build of repho "
                          "does not have yet") from None

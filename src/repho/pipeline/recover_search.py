@@ -163,14 +163,37 @@ def write_outputs(root: Path, problem: TrackProblem, recovery: SearchRecovery, r
     return paths
 
 
-def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str,
+                      **ablation: bool) -> None:
     """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): recover within ``budget_s``
-    (``init`` is unused: the sampling tracker learns no policy). No video."""
+    (``init`` is unused: the sampling tracker learns no policy). No video. ``ablation``:
+    :class:`RecoveryConfig` switches to change."""
+    import dataclasses
+
     from repho.data.loaders.registry import LoadOptions, load_sequence
     from repho.pipeline.run_folder import create
     from repho.presets import resolve
 
     cfg = resolve(preset)
+    cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery, tracker="sampling"),
+                              recovery=cfg.recovery.replace(**ablation))
     seq = load_sequence(Path(input_path), None, LoadOptions()).sequence
     folder = create(Path(run_dir), cfg, Path(input_path))
     recover_search(seq, folder, cfg, budget_s=budget_s, render=False)
+
+
+def run_no_backward(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+    """Ablation ``recover_no_backward``: the forward direction only (no dual propagation)."""
+    run_for_benchmark(input_path, run_dir, budget_s, init, preset, forward_only=True)
+
+
+def run_no_kinematic_update(input_path: Path, run_dir: Path, budget_s: float, init: Path | None,
+                            preset: str) -> None:
+    """Ablation ``recover_no_kin_update``: buffers and targets keep the input."""
+    run_for_benchmark(input_path, run_dir, budget_s, init, preset, kinematic_update=False)
+
+
+def run_no_adaptive_sampling(input_path: Path, run_dir: Path, budget_s: float, init: Path | None,
+                             preset: str) -> None:
+    """Ablation ``recover_no_adaptive``: traverse RSI only."""
+    run_for_benchmark(input_path, run_dir, budget_s, init, preset, adaptive_sampling=False)
