@@ -12,8 +12,25 @@ from scipy.spatial.transform import Rotation
 from repho.data.default_skeleton import DEFAULT_SKELETON_OFFSETS, standing_pelvis_height
 from repho.eval.config import METRICS
 from repho.eval.noise import add_noise
-from repho.eval.report import aggregate, evaluate_sequence, markdown_table
-from repho.eval.success import runs, segments, sr_b, sr_f, success_mask
+from repho.eval.report import (
+    INTERSECTION_COLUMNS,
+    accuracy_on_frames,
+    aggregate,
+    aggregate_accuracy,
+    evaluate_sequence,
+    markdown_table,
+)
+from repho.eval.success import (
+    counted_segment,
+    coverage,
+    intersection,
+    runs,
+    segment_mask,
+    segments,
+    sr_b,
+    sr_f,
+    success_mask,
+)
 from repho.eval.surface import human_points, human_surface
 from repho.task.config import TerminationConfig
 
@@ -25,8 +42,40 @@ def test_runs_segments_and_rates():
     assert runs(m) == [(0, 2), (3, 4), (6, 7)]
     assert segments(m) == [(0, 1), (3, 3), (6, 6)]
     full = np.ones(3, dtype=bool)
-    assert sr_f([m, full]) == pytest.approx(100 * 7 / 10)
+    # SR-F counts the one longest segment per sequence (2 of 7 frames here, 3 of 3), coverage every piece
+    assert sr_f([m, full]) == pytest.approx(100 * (2 + 3) / 10)
+    assert coverage([m, full]) == pytest.approx(100 * 7 / 10)
     assert sr_b([m, full]) == pytest.approx(50.0)
+
+
+def _mask(t: int, *spans: tuple[int, int]) -> np.ndarray:
+    m = np.zeros(t, dtype=bool)
+    for a, b in spans:
+        m[a:b] = True
+    return m
+
+
+@pytest.mark.parametrize("name, mask, segment, sr_f_pct, coverage_pct, end_to_end", [
+    ("one segment from frame 0", _mask(10, (0, 6)), (0, 6), 60.0, 60.0, False),
+    ("a fallback gap: the longer piece counts", _mask(10, (0, 3), (4, 10)), (4, 10), 60.0, 90.0, False),
+    ("a late start", _mask(10, (2, 9)), (2, 9), 70.0, 70.0, False),
+    ("all frames", _mask(10, (0, 10)), (0, 10), 100.0, 100.0, True),
+    ("a tie: the earliest counts", _mask(10, (0, 3), (5, 8)), (0, 3), 30.0, 60.0, False),
+    ("no successful frame", _mask(10), None, 0.0, 0.0, False),
+])
+def test_counted_segment_sr_f_sr_b_and_coverage(name, mask, segment, sr_f_pct, coverage_pct, end_to_end):
+    assert counted_segment(mask) == segment, name
+    expected = np.zeros(10, dtype=bool) if segment is None else _mask(10, segment)
+    assert segment_mask(mask).tolist() == expected.tolist()
+    assert sr_f([mask]) == pytest.approx(sr_f_pct) and coverage([mask]) == pytest.approx(coverage_pct)
+    assert sr_b([mask]) == (100.0 if end_to_end else 0.0)
+
+
+def test_intersection_of_two_methods_counted_segments():
+    ours = _mask(20, (0, 4), (6, 18))  # counted 6-17; 0-3 is a shorter piece
+    theirs = _mask(20, (2, 12))
+    assert intersection(ours, theirs).tolist() == _mask(20, (6, 12)).tolist()
+    assert not intersection(ours, _mask(20, (0, 5))).any()  # overlaps only ours' uncounted piece
 
 
 def _rule_inputs(t: int):
@@ -82,7 +131,8 @@ def test_identical_sequences_give_zero_errors_and_full_success():
     seq = box_sequence(num_frames=30)
     ev = evaluate_sequence(seq, seq, seq, cfg=SMALL)
     m = ev.metrics
-    assert m["sr_f"] == 100.0 and m["tracked_end_to_end"] and m["segments"] == "0-29"
+    assert m["sr_f"] == 100.0 and m["coverage"] == 100.0 and m["tracked_end_to_end"]
+    assert m["segments"] == "0-29" and m["segment"] == "0-29" and m["accuracy_frames"] == 30
     for key in ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "mpjpe_world_cm", "object_pos_cm", "object_rot_deg",
                 "accel_err_ms2"):
         assert m[key] == pytest.approx(0.0, abs=1e-6), key
@@ -127,3 +177,43 @@ def test_invalid_ground_truth_frames_are_not_scored():
     pred = add_noise(gt, "low", 0)
     ev = evaluate_sequence(pred, pred, gt.replace(valid=valid), cfg=SMALL)
     assert np.isnan(ev.curves["mpjpe_cm"][10:20]).all() and not np.isnan(ev.curves["mpjpe_cm"][:10]).any()
+
+
+def test_fallback_pieces_sr_f_coverage_and_3d_metrics_on_the_counted_segment_only():
+    gt = box_sequence(num_frames=40)
+    pred = add_noise(gt, "low", 0)
+    simulated = np.ones(40, dtype=bool)
+    simulated[[9, 19, 29]] = False  # 4 pieces: 0-8, 10-18, 20-28, 30-39 (the longest, 10 frames)
+    ev = evaluate_sequence(pred, pred, gt, np.asarray(pred.contact), simulated, cfg=SMALL)
+    m = ev.metrics
+    assert m["segments"] == "0-8;10-18;20-28;30-39" and m["segment"] == "30-39"
+    assert m["sr_f"] == pytest.approx(25.0) and m["coverage"] == pytest.approx(92.5)
+    assert m["successful_frames"] == 37 and m["segment_frames"] == m["accuracy_frames"] == 10
+    assert not m["tracked_end_to_end"] and ev.segment.tolist() == _mask(40, (30, 40)).tolist()
+    curve = ev.curves["mpjpe_cm"]
+    assert np.isnan(curve[:30]).all() and not np.isnan(curve[30:]).any()  # Table 1: the counted segment only
+    # the Table 2 scorer on the same frames reproduces the numbers exactly
+    again = accuracy_on_frames(pred, gt, ev.segment, SMALL)
+    for key in ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "object_rot_deg", "accel_err_ms2"):
+        assert again[key] == pytest.approx(m[key], rel=1e-9), key
+    # on other frames it scores those: the alignment is refitted there
+    early = accuracy_on_frames(pred, gt, _mask(40, (0, 9)), SMALL)
+    assert early["accuracy_frames"] == 9 and early["mpjpe_world_cm"] != pytest.approx(m["mpjpe_world_cm"])
+    assert accuracy_on_frames(pred, None, ev.segment, SMALL)["mpjpe_cm"] is None
+
+    row = aggregate([ev, evaluate_sequence(gt, gt, gt, cfg=SMALL)])
+    assert row["sr_f"] == pytest.approx(100 * (10 + 40) / 80) and row["coverage"] == pytest.approx(100 * 77 / 80)
+    assert row["sr_b"] == 50.0 and row["accuracy_frames"] == 50
+    assert row["mpjpe_world_cm"] == pytest.approx(m["mpjpe_world_cm"] * 10 / 50)  # the clean clip scores 0
+
+
+def test_aggregate_accuracy_weights_by_scored_frames_and_tables_format():
+    def metrics(value, frames):
+        return {**{k: value for k in ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "mpjpe_world_cm", "object_pos_cm",
+                                      "object_rot_deg", "accel_err_ms2")}, "accuracy_frames": frames}
+
+    out = aggregate_accuracy([metrics(1.0, 10), metrics(4.0, 30), metrics(None, 0)])
+    assert out["mpjpe_cm"] == pytest.approx((10 * 1.0 + 30 * 4.0) / 40) and out["accuracy_frames"] == 40
+    assert aggregate_accuracy([metrics(None, 0)])["mpjpe_cm"] is None
+    table = markdown_table({"recover on recover ∩ baseline": out}, INTERSECTION_COLUMNS)
+    assert table.startswith("| Method | Frames | CD-H cm") and "| recover on recover ∩ baseline | 40 | 3.2 |" in table

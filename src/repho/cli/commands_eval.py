@@ -35,7 +35,8 @@ def _resources(address: str | None, cpus: int | None, cpus_per_run: float, gpus_
 
 
 def _progress(job, payload) -> None:
-    print(f"done {job.method}/{job.name}: SR-F {payload['sr_f']:.1f}%", flush=True)
+    print(f"done {job.method}/{job.name}: SR-F {payload['sr_f']:.1f}% (segment {payload['segment'] or 'none'}), "
+          f"coverage {payload['coverage']:.1f}%", flush=True)
 
 
 def register(app: typer.Typer) -> None:
@@ -77,7 +78,7 @@ def register(app: typer.Typer) -> None:
         body_models: Path = typer.Option(None, "--body-models", help=BODY_HELP),
         as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     ) -> None:
-        """Success (SR-F, segments), 3D accuracy vs --gt and physical plausibility of one result."""
+        """Success (SR-F, SR-B, coverage, segments), 3D accuracy vs --gt and physical plausibility of one result."""
         from repho.eval.config import METRICS
         from repho.pipeline.evaluate import evaluate_path, summary
 

@@ -1,6 +1,6 @@
 """Benchmark plots (matplotlib, Agg backend, PNG files written atomically).
 
-- :func:`plot_method_bars`: per-method bars of SR-B / SR-F and of the main errors.
+- :func:`plot_method_bars`: per-method bars of SR-B / SR-F / coverage and of the main errors.
 - :func:`plot_error_curves`: per-frame error curves of one clip, one line per method.
 - :func:`plot_contact_timelines`: per hand, reference contact labels vs each method's contact.
 - :func:`plot_learning_curves`: episode length and reward over wall minutes, one line per run / policy.
@@ -15,7 +15,7 @@ import numpy as np
 from repho.utils.atomic import atomic_path
 
 BAR_GROUPS = (
-    ("success", (("sr_b", "SR-B %"), ("sr_f", "SR-F %"))),
+    ("success", (("sr_b", "SR-B %"), ("sr_f", "SR-F %"), ("coverage", "coverage %"))),
     ("errors", (("human_cd_cm", "CD human cm"), ("object_cd_cm", "CD object cm"), ("mpjpe_cm", "MPJPE cm"),
                 ("penetration_mean_cm", "penetration cm"), ("foot_skating_cm", "skating cm"))),
 )
@@ -44,7 +44,7 @@ def _save(fig, path: Path) -> Path:
 def plot_method_bars(rows: dict[str, dict[str, float | None]], path: Path) -> Path:
     """Grouped bars, one colour per method (``rows``: method -> aggregate())."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(BAR_GROUPS), figsize=(12, 3.8), gridspec_kw={"width_ratios": [2, 5]})
+    fig, axes = plt.subplots(1, len(BAR_GROUPS), figsize=(12, 3.8), gridspec_kw={"width_ratios": [3, 5]})
     methods = list(rows)
     width = 0.8 / max(1, len(methods))
     for ax, (title, metrics) in zip(axes, BAR_GROUPS):

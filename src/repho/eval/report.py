@@ -1,8 +1,11 @@
 """Evaluate one predicted sequence (success, 3D accuracy, plausibility); aggregate; format tables.
 
 Conventions (docs/metrics.md): success is measured against the kinematic input ``ref`` (S.6);
-3D accuracy against the ground truth ``gt`` on successful frames only, after one similarity per
-``align_window`` frames (VisTracker protocol); plausibility on every frame of the prediction.
+3D accuracy against the ground truth ``gt`` on the frames of the sequence's counted successful
+segment (the one SR-F counts, :func:`repho.eval.success.counted_segment`: Table 1 protocol), after
+one similarity per ``align_window`` frames (VisTracker protocol); :func:`accuracy_on_frames` scores
+any other frame set the same way (Table 2 protocol: the intersection with a baseline's segment);
+plausibility on every frame of the prediction.
 """
 
 from __future__ import annotations
@@ -20,9 +23,9 @@ from repho.errors import RephoError
 from repho.eval import accuracy, plausibility
 from repho.eval.alignment import align_windows
 from repho.eval.config import METRICS, MetricConfig
-from repho.eval.success import segments, sr_b, sr_f, success_mask
-from repho.eval.smplh_surface import smplh_surface
-from repho.eval.surface import MeshSamples, human_surface, sample_mesh
+from repho.eval.success import counted_segment, coverage, segment_mask, segments, sr_b, sr_f, success_mask
+from repho.eval.smplh_surface import SmplhSurface, smplh_surface
+from repho.eval.surface import HumanSurface, MeshSamples, human_surface, sample_mesh
 from repho.task.config import TerminationConfig
 
 CM = accuracy.CM
@@ -30,7 +33,7 @@ CM = accuracy.CM
 
 ACCURACY_KEYS = ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "mpjpe_world_cm", "object_pos_cm",
                  "object_rot_deg", "accel_err_ms2")
-"""3D metrics vs ground truth, averaged over successful frames."""
+"""3D metrics vs ground truth, averaged over the scored frames (``accuracy_frames`` of them)."""
 PLAUSIBILITY_KEYS = ("penetration_mean_cm", "penetration_max_cm", "ground_penetration_mean_cm",
                      "ground_penetration_max_cm", "foot_skating_cm", "object_floating_pct",
                      "contact_precision", "contact_recall", "jitter_ms2")
@@ -44,11 +47,16 @@ class SequenceEvaluation:
     metrics: dict[str, float | int | bool | str | None]
     """Flat JSON-able metrics (keys in ACCURACY_KEYS, PLAUSIBILITY_KEYS and the success keys)."""
     success: np.ndarray
-    """(T,) bool per-frame success (S.6)."""
+    """(T,) bool per-frame success (S.6), every simulated piece."""
     failures: list[dict[str, int | None]]
     """Per simulated piece, the first frame each S.6 rule fired (None: never)."""
     curves: dict[str, np.ndarray] = field(default_factory=dict)
     """Per-frame curves for plots: (T,) float with NaN where undefined, or (T, 2) bool contacts."""
+
+    @property
+    def segment(self) -> np.ndarray:
+        """(T,) bool frames of the counted successful segment (the one SR-F counts, Table S.5)."""
+        return segment_mask(self.success)
 
 
 def _check_compatible(pred: HOISequence, other: HOISequence, role: str) -> None:
@@ -80,16 +88,28 @@ Metrics = dict[str, float | int | bool | str | None]
 Curves = dict[str, np.ndarray]
 
 
+def _surfaces(pred: HOISequence, offsets_from: HOISequence, cfg: MetricConfig,
+              body_model: BodyModel | None) -> tuple[HumanSurface | SmplhSurface, MeshSamples]:
+    """Human surface (SMPL-H mesh with a body model, else the collision geoms of ``offsets_from``'s
+    skeleton) and object surface samples."""
+    if body_model is None:
+        surface = human_surface(offsets_from.skeleton_offsets, cfg.surface_samples, cfg.seed)
+    else:
+        surface = smplh_surface(body_model, cfg.surface_samples, cfg.seed)
+    return surface, sample_mesh(pred.object_vertices, pred.object_faces, cfg.surface_samples, cfg.seed)
+
+
 def _accuracy(pred: HOISequence, gt: HOISequence | None, surface, obj: MeshSamples, pred_h: np.ndarray,
               pred_pos: np.ndarray, frames: np.ndarray, cfg: MetricConfig) -> tuple[Metrics, Curves]:
-    """3D metrics vs ``gt`` on the successful ``frames`` where the ground truth is valid (VisTracker
-    protocol); all None without gt."""
-    metrics: Metrics = dict.fromkeys(ACCURACY_KEYS)
+    """3D metrics vs ``gt`` on the scored ``frames`` (indices) where the ground truth is valid
+    (VisTracker protocol), and ``accuracy_frames``, how many were scored; None / 0 without gt."""
+    metrics: Metrics = {**dict.fromkeys(ACCURACY_KEYS), "accuracy_frames": 0}
     curves: Curves = {}
     if gt is not None and gt.valid is not None:
         frames = frames[gt.valid[frames]]  # ground-truth frames filled by interpolation are not scored
     if gt is None or frames.size == 0:
         return metrics, curves
+    metrics["accuracy_frames"] = int(frames.size)
     t = pred.num_frames
     gt_pos, _ = _fk(gt)
     gt_h = surface.sequence_points(gt)
@@ -178,11 +198,7 @@ def evaluate_sequence(
     if gt is not None:
         _check_compatible(pred, gt, "ground truth")
     t = pred.num_frames
-    if body_model is None:
-        surface = human_surface((gt or ref).skeleton_offsets, cfg.surface_samples, cfg.seed)
-    else:
-        surface = smplh_surface(body_model, cfg.surface_samples, cfg.seed)
-    obj = sample_mesh(pred.object_vertices, pred.object_faces, cfg.surface_samples, cfg.seed)
+    surface, obj = _surfaces(pred, gt or ref, cfg, body_model)
     pred_pos, _ = _fk(pred)
     ref_pos, _ = _fk(ref)
     pred_h = surface.sequence_points(pred)
@@ -204,19 +220,23 @@ def evaluate_sequence(
         pred_pos, ref_pos, _object_points(pred, fail_pts), _object_points(ref, fail_pts),
         rule_contact, ref_contact, pred.root_pos[:, 2], simulated, termination,
     )
-    frames = np.flatnonzero(success)
+    scored = segment_mask(success)
+    counted = counted_segment(success)
     metrics: Metrics = {
         "num_frames": t,
-        "successful_frames": int(frames.size),
         "sr_f": sr_f([success]),
+        "coverage": coverage([success]),
+        "segment_frames": int(scored.sum()),
+        "successful_frames": int(success.sum()),
         "tracked_end_to_end": bool(success.all()),
+        "segment": "" if counted is None else f"{counted[0]}-{counted[1] - 1}",
         "segments": ";".join(f"{a}-{b}" for a, b in segments(success)),
         "human_surface": surface.kind,
     }
     curves: Curves = {"success": success.astype(float)}
 
     labels = gt.contact if gt is not None and gt.contact is not None else ref.contact
-    for part in (_accuracy(pred, gt, surface, obj, pred_h, pred_pos, frames, cfg),
+    for part in (_accuracy(pred, gt, surface, obj, pred_h, pred_pos, np.flatnonzero(scored), cfg),
                  _plausibility(pred, surface, pred_h, pred_pos, signed, contact, labels, cfg)):
         metrics.update(part[0])
         curves.update(part[1])
@@ -224,47 +244,84 @@ def evaluate_sequence(
     return SequenceEvaluation(metrics=metrics, success=success, failures=failures, curves=curves)
 
 
+def accuracy_on_frames(pred: HOISequence, gt: HOISequence | None, frames: np.ndarray,
+                       cfg: MetricConfig = METRICS, body_model: BodyModel | None = None) -> Metrics:
+    """The 3D metrics (ACCURACY_KEYS, ``accuracy_frames``) of ``pred`` vs ``gt`` on the (T,) bool
+    ``frames`` instead of ``pred``'s own counted segment, scored as :func:`evaluate_sequence` does
+    (same surfaces, one similarity per window fitted on these frames, invalid gt frames left out).
+    Table 2 protocol: ``frames`` = the intersection of two methods' segments
+    (:func:`repho.eval.success.intersection`). All None (0 frames) without ``gt``."""
+    frames = np.asarray(frames, dtype=bool)
+    if frames.shape != (pred.num_frames,):
+        raise ValueError(f"frames {frames.shape} do not match the prediction's {pred.num_frames} frames")
+    if gt is None:
+        return {**dict.fromkeys(ACCURACY_KEYS), "accuracy_frames": 0}
+    _check_compatible(pred, gt, "ground truth")
+    surface, obj = _surfaces(pred, gt, cfg, body_model)
+    pred_pos, _ = _fk(pred)
+    return _accuracy(pred, gt, surface, obj, surface.sequence_points(pred), pred_pos, np.flatnonzero(frames), cfg)[0]
+
+
+def aggregate_accuracy(metrics: list[Metrics]) -> dict[str, float | int | None]:
+    """3D metrics over sequences, each sequence weighted by its ``accuracy_frames`` (the frames it
+    was scored on), plus the total ``accuracy_frames``; None where no sequence has a value."""
+    out: dict[str, float | int | None] = {"accuracy_frames": sum(int(m["accuracy_frames"]) for m in metrics)}
+    for key in ACCURACY_KEYS:
+        pairs = [(m[key], m["accuracy_frames"]) for m in metrics if m[key] is not None]
+        weight = sum(w for _, w in pairs)
+        out[key] = sum(v * w for v, w in pairs) / weight if weight else None
+    return out
+
+
 def aggregate(evaluations: list[SequenceEvaluation]) -> dict[str, float | int | None]:
-    """Method-level numbers: SR-B and SR-F (S.6) over the sequences, 3D metrics weighted by each
-    sequence's successful frames, plausibility metrics averaged over sequences."""
+    """Method-level numbers: SR-B, SR-F and coverage (S.6) over the sequences, 3D metrics on each
+    sequence's counted segment weighted by its scored frames (Table 1 protocol), plausibility
+    metrics averaged over sequences."""
     out: dict[str, float | int | None] = {
         "sequences": len(evaluations),
         "sr_b": sr_b([e.success for e in evaluations]),
         "sr_f": sr_f([e.success for e in evaluations]),
+        "coverage": coverage([e.success for e in evaluations]),
     }
-    for key in ACCURACY_KEYS:
-        pairs = [(e.metrics[key], e.metrics["successful_frames"]) for e in evaluations if e.metrics[key] is not None]
-        weight = sum(w for _, w in pairs)
-        out[key] = sum(v * w for v, w in pairs) / weight if weight else None
+    out.update(aggregate_accuracy([e.metrics for e in evaluations]))
     for key in PLAUSIBILITY_KEYS:
         values = [e.metrics[key] for e in evaluations if e.metrics[key] is not None]
         out[key] = float(np.mean(values)) if values else None
     return out
 
 
-TABLE_COLUMNS = (("sr_b", "SR-B ↑"), ("sr_f", "SR-F ↑"), ("human_cd_cm", "CD-H cm ↓"),
-                 ("object_cd_cm", "CD-O cm ↓"), ("mpjpe_cm", "MPJPE cm ↓"), ("object_pos_cm", "Obj-pos cm ↓"),
+TABLE_COLUMNS = (("sr_b", "SR-B ↑"), ("sr_f", "SR-F ↑"), ("coverage", "Coverage % ↑"),
+                 ("human_cd_cm", "CD-H cm ↓"), ("object_cd_cm", "CD-O cm ↓"), ("mpjpe_cm", "MPJPE cm ↓"),
+                 ("object_pos_cm", "Obj-pos cm ↓"),
                  ("object_rot_deg", "Obj-rot ° ↓"), ("accel_err_ms2", "Acc-err m/s² ↓"),
                  ("penetration_mean_cm", "Pen cm ↓"), ("penetration_max_cm", "Pen-max cm ↓"),
                  ("ground_penetration_mean_cm", "Ground cm ↓"), ("foot_skating_cm", "Skate cm ↓"),
                  ("object_floating_pct", "Float % ↓"), ("contact_precision", "C-prec ↑"),
                  ("contact_recall", "C-rec ↑"), ("jitter_ms2", "Jitter m/s² ↓"))
-"""(metric key, column header) of the benchmark table: Table S.4's SR columns widened."""
+"""(metric key, column header) of the benchmark table: Table S.4's SR columns widened (3D columns on
+each method's own counted segment, Table 1 protocol)."""
+
+INTERSECTION_COLUMNS = (("accuracy_frames", "Frames"),) + tuple(c for c in TABLE_COLUMNS if c[0] in ACCURACY_KEYS)
+"""(metric key, column header) of the Table 2 protocol table: frames scored, then the 3D columns."""
 
 
 def _fmt(value: float | int | None, key: str) -> str:
     if value is None:
         return "–"
+    if isinstance(value, int) and not isinstance(value, bool):
+        return str(value)
     if key.startswith("contact_"):
         return f"{value:.2f}"
     return f"{value:.1f}"
 
 
-def markdown_table(rows: dict[str, dict[str, float | int | None]]) -> str:
-    """A markdown table with one row per method (``rows``: method -> aggregate())."""
-    header = "| Method | " + " | ".join(h for _, h in TABLE_COLUMNS) + " |"
-    rule = "|---|" + "---:|" * len(TABLE_COLUMNS)
+def markdown_table(rows: dict[str, dict[str, float | int | None]],
+                   columns: tuple[tuple[str, str], ...] = TABLE_COLUMNS) -> str:
+    """A markdown table with one row per method (``rows``: row label -> aggregate(); a key a row lacks
+    prints as –) and the given (metric key, header) ``columns``."""
+    header = "| Method | " + " | ".join(h for _, h in columns) + " |"
+    rule = "|---|" + "---:|" * len(columns)
     lines = [header, rule]
     for method, agg in rows.items():
-        lines.append(f"| {method} | " + " | ".join(_fmt(agg.get(k), k) for k, _ in TABLE_COLUMNS) + " |")
+        lines.append(f"| {method} | " + " | ".join(_fmt(agg.get(k), k) for k, _ in columns) + " |")
     return "\n".join(lines) + "\n"

@@ -1,7 +1,8 @@
 """One (sequence, method) job of a benchmark or batch: run the method, evaluate, cache the result.
 
 Jobs are resumable: a finished run folder (``result.npz``) is not run again, and its evaluation
-(``metrics.json`` + ``curves.npz``) is reused while it is newer than the result. :func:`run_jobs`
+(``metrics.json`` + ``curves.npz``) is reused while it is newer than the result and was made by
+the current :data:`EVALUATION_VERSION`. :func:`run_jobs`
 runs every job as a Ray task with its CPU / GPU request, on a local Ray instance by default or an
 existing cluster (``address``).
 """
@@ -26,6 +27,9 @@ METRICS_JSON = "metrics.json"
 """Evaluation of a finished run (``repho evaluate --json`` payload)."""
 CURVES_NPZ = "curves.npz"
 """Per-frame curves of that evaluation (for plots)."""
+EVALUATION_VERSION = 2
+"""Stored in metrics.json; bumped when the per-sequence metrics change meaning, so older cached
+evaluations are redone (2: SR-F on the counted segment, ``coverage``, 3D metrics on that segment)."""
 
 
 @dataclass(frozen=True)
@@ -70,12 +74,14 @@ def run_job(job: Job, budget_s: float, init: Path | None, preset: str, cfg: Metr
     metrics_path, curves_path = run_dir / METRICS_JSON, run_dir / CURVES_NPZ
     result_time = (run_dir / RESULT_NPZ).stat().st_mtime
     if metrics_path.is_file() and curves_path.is_file() and metrics_path.stat().st_mtime >= result_time:
-        return json.loads(metrics_path.read_text())
+        cached = json.loads(metrics_path.read_text())
+        if cached.get("evaluation_version") == EVALUATION_VERSION:
+            return cached
     evaluation = evaluate_path(run_dir, job.gt_path, None, cfg, body_models)
     with atomic_path(curves_path) as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, **evaluation.curves)
-    payload = summary(evaluation)
+    payload = {**summary(evaluation), "evaluation_version": EVALUATION_VERSION}
     write_text_atomic(metrics_path, json.dumps(payload, indent=2) + "\n")
     return payload
 
