@@ -8,6 +8,7 @@ from _data_fakes import fake_motion
 from repho.cli.main import main
 from repho.data.default_skeleton import DEFAULT_SKELETON_OFFSETS
 from repho.data.sequence import HOISequence, load, save
+from repho.errors import RephoError
 
 
 def _seq() -> HOISequence:
@@ -96,3 +97,28 @@ def test_bad_native_file_one_line_error(tmp_path, capsys, case):
     assert main(["inspect", str(path), "--format", "native"]) != 0
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
+
+
+def test_simulated_flags_round_trip_and_slice_and_old_files_without_them(tmp_path):
+    seq = _seq()
+    simulated = np.array([True, True, False, True, True, False])
+    hand = np.zeros((6, 2), bool)
+    hand[3, 0] = True
+    flagged = seq.replace(simulated=simulated, simulated_contact=hand)
+    back = load(save(flagged, tmp_path / "flagged.npz"))
+    assert back.simulated.tolist() == simulated.tolist() and np.array_equal(back.simulated_contact, hand)
+    assert back.slice(2, 5).simulated.tolist() == [False, True, True]
+    assert back.slice(2, 5).simulated_contact[1].tolist() == [True, False]
+    plain = load(save(seq, tmp_path / "plain.npz"))  # a file without the keys (as every older file)
+    assert plain.simulated is None and plain.simulated_contact is None
+    assert "simulated" not in _arrays(tmp_path / "plain.npz")
+
+
+def test_simulated_flags_are_checked():
+    seq = _seq()
+    with pytest.raises(RephoError, match="simulated_contact: given without simulated"):
+        seq.replace(simulated_contact=np.zeros((6, 2), bool))
+    with pytest.raises(RephoError, match="simulated: must be boolean"):
+        seq.replace(simulated=np.ones(6))
+    with pytest.raises(RephoError, match="simulated: has 5 frames"):
+        seq.replace(simulated=np.ones(5, bool))

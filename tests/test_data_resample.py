@@ -29,3 +29,14 @@ def test_rotation_interpolation_is_geodesic():
     mid = resample(seq, 2.0)
     assert mid.num_frames == 3
     assert np.allclose(mid.joint_rot[1, 5], [0.0, 0.0, 0.5])
+
+
+def test_resample_carries_the_simulated_flags():
+    seq = generate_example().slice(0, 7).replace(fps=3.0)  # frames at 0, 1/3, ..., 2 s
+    simulated = np.array([True, True, True, False, False, True, True])
+    hand = np.zeros((7, 2), bool)
+    hand[3:, 1] = True
+    half = resample(seq.replace(simulated=simulated, simulated_contact=hand), 1.5)
+    # new frames at 0, 2/3, 4/3, 2 s = old frames 0, 2, 4, 6
+    assert half.simulated.tolist() == [True, True, False, True]
+    assert half.simulated_contact[:, 1].tolist() == [False, False, True, True]

@@ -1,7 +1,8 @@
 """Resample a HOISequence to another frame rate (the simulator's control rate is 30 Hz, Table S.1).
 
 Positions are interpolated linearly, rotations by spherical linear interpolation (per joint and for
-the object), boolean labels (``contact``, ``valid``) take the nearest original frame. The new frames
+the object), boolean per-frame flags (``contact``, ``valid``, ``simulated``, ``simulated_contact``)
+take the nearest original frame. The new frames
 cover the same time span: ``t = 0, 1/fps, ...`` up to the last original frame.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
-from repho.data.sequence import HOISequence
+from repho.data.sequence import PER_FRAME_FLAGS, HOISequence
 from repho.errors import RephoError
 
 
@@ -45,6 +46,5 @@ def resample(seq: HOISequence, fps: float) -> HOISequence:
         joint_rot=joint_rot,
         object_pos=lerp(seq.object_pos),
         object_rot=object_rot,
-        contact=None if seq.contact is None else seq.contact[nearest],
-        valid=None if seq.valid is None else seq.valid[nearest],
+        **{k: None if getattr(seq, k) is None else getattr(seq, k)[nearest] for k in PER_FRAME_FLAGS},
     )

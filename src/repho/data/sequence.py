@@ -5,8 +5,9 @@ skeleton (52 joints, :mod:`repho.data.skeleton`); its rest pose has all joint fr
 the world (see :mod:`repho.data.kinematics`).
 
 Native file (schema ``repho.hoi/1``): an uncompressed ``.npz`` holding exactly the fields below
-plus ``schema``; the optional fields ``betas``, ``gender``, ``contact`` and ``valid`` are omitted
-when absent. ``save`` then ``load`` round-trips bit-exactly (dtypes are kept).
+plus ``schema``; the optional fields ``betas``, ``gender``, ``contact``, ``valid``, ``simulated``
+and ``simulated_contact`` are omitted when absent (files written before the last two existed load
+unchanged). ``save`` then ``load`` round-trips bit-exactly (dtypes are kept).
 """
 
 from __future__ import annotations
@@ -33,7 +34,9 @@ REQUIRED_KEYS = (
     "fps", "joint_names", "parents", "skeleton_offsets", "root_pos", "joint_rot", "object_name",
     "object_pos", "object_rot", "object_vertices", "object_faces",
 )
-OPTIONAL_KEYS = ("betas", "gender", "contact", "valid")
+OPTIONAL_KEYS = ("betas", "gender", "contact", "valid", "simulated", "simulated_contact")
+PER_FRAME_FLAGS = ("contact", "valid", "simulated", "simulated_contact")
+"""Optional per-frame boolean fields (first axis T)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +74,13 @@ class HOISequence:
     """(T, 2) bool reference hand contact (left, right) when known."""
     valid: np.ndarray | None = None
     """(T,) bool, False on frames without a reconstruction (filled by interpolation)."""
+    simulated: np.ndarray | None = None
+    """(T,) bool on a run's output: True on frames produced by simulation, False on kinematic
+    fallback frames (the evaluator counts those as failures); None: not a simulated result, every
+    frame counts as produced."""
+    simulated_contact: np.ndarray | None = None
+    """(T, 2) bool hand contact (left, right) measured by the simulation's hand force sensors on a
+    run's output (S.6 rule (ii) uses it); only together with ``simulated``."""
     joint_names: tuple[str, ...] = JOINT_NAMES
     """(52,) SMPL-H joint names (must equal :data:`repho.data.skeleton.JOINT_NAMES`)."""
     parents: tuple[int, ...] = PARENTS
@@ -99,7 +109,7 @@ class HOISequence:
         """Frames ``start:stop`` as a new sequence."""
         per_frame = {k: getattr(self, k) for k in ("root_pos", "joint_rot", "object_pos", "object_rot")}
         changes = {k: v[start:stop] for k, v in per_frame.items()}
-        for k in ("contact", "valid"):
+        for k in PER_FRAME_FLAGS:
             v = getattr(self, k)
             if v is not None:
                 changes[k] = v[start:stop]
@@ -142,6 +152,8 @@ def validate(seq: HOISequence) -> None:
         "object_faces": ("F", 3),
         "contact": ("T", 2),
         "valid": ("T",),
+        "simulated": ("T",),
+        "simulated_contact": ("T", 2),
         "betas": ("B",),
     }
     for key, want in shapes.items():
@@ -168,10 +180,12 @@ def validate(seq: HOISequence) -> None:
     upright = upright_problem(seq.skeleton_offsets)
     if upright is not None:
         raise _fail(seq, "skeleton_offsets", upright)
-    for key in ("contact", "valid"):
+    for key in PER_FRAME_FLAGS:
         arr = getattr(seq, key)
         if arr is not None and arr.dtype != np.bool_:
             raise _fail(seq, key, f"must be boolean, got {arr.dtype}")
+    if seq.simulated_contact is not None and seq.simulated is None:
+        raise _fail(seq, "simulated_contact", "given without simulated: give the simulated-frame mask too")
     if seq.object_faces.dtype.kind not in "iu":
         raise _fail(seq, "object_faces", f"must be integer, got {seq.object_faces.dtype}")
     nv = seq.object_vertices.shape[0]
@@ -204,7 +218,7 @@ def save(seq: HOISequence, path: str | Path) -> Path:
         "object_name": np.array(seq.object_name),
     }
     for key in ("skeleton_offsets", "root_pos", "joint_rot", "object_pos", "object_rot",
-                "object_vertices", "object_faces", "betas", "contact", "valid"):
+                "object_vertices", "object_faces", "betas") + PER_FRAME_FLAGS:
         value = getattr(seq, key)
         if value is not None:
             arrays[key] = value

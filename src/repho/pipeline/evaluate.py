@@ -1,8 +1,10 @@
 """``repho evaluate``: metrics of one finished run folder or one sequence file.
 
 A run folder is evaluated against its own kinematic input (S.6 rules) with its simulated-frame
-mask and simulated hand contact; a plain sequence file is a kinematic prediction, checked against
-``ref`` (default ``gt``, else itself).
+mask and simulated hand contact; a plain sequence file against ``ref`` (default ``gt``, else
+itself), with the file's own ``simulated`` / ``simulated_contact`` flags when it has them (a run's
+result.npz: scored like its folder, fallback frames failing) and as a kinematic prediction (every
+frame produced) when it has not.
 """
 
 from __future__ import annotations
@@ -45,7 +47,8 @@ def evaluate_path(pred: Path, gt: Path | None = None, ref: Path | None = None,
     pred_seq = _load(pred)
     reference = _load(ref) or gt_seq or pred_seq
     model = _body_model(body_models, [gt_seq, reference, pred_seq])
-    return evaluate_sequence(pred_seq, reference, gt_seq, None, None, cfg, body_model=model)
+    return evaluate_sequence(pred_seq, reference, gt_seq, pred_seq.simulated_contact, pred_seq.simulated, cfg,
+                             body_model=model)
 
 
 def summary(evaluation: SequenceEvaluation) -> dict[str, Any]:

@@ -3,8 +3,11 @@
 Layout inside a run folder (besides ``config.json``, ``run.json``, ... of :mod:`repho.pipeline.run_folder`)::
 
     DIR/result.npz          the run's output sequence (native repho.hoi/1; simulated frames,
-                            kinematic fallback where the physics failed)
-    DIR/result_frames.npz   per-frame facts about it: simulated (T,) bool, hand_contact (T, 2) bool
+                            kinematic fallback where the physics failed), with its per-frame
+                            ``simulated`` (T,) and ``simulated_contact`` (T, 2) flags, so the
+                            file alone is scored like the folder (``repho evaluate result.npz``)
+    DIR/result_frames.npz   the same flags as ``simulated`` and ``hand_contact``; run folders
+                            written before result.npz carried them have only this file
     DIR/input.npz           the kinematic input the run tracked (native), the S.6 reference
 
 A pipeline that finishes a run calls :func:`write_run_result`; the evaluator calls :func:`read_run_result`.
@@ -53,16 +56,18 @@ def write_run_result(root: Path, output: HOISequence, kinematic_input: HOISequen
                      simulated: np.ndarray | None, hand_contact: np.ndarray | None) -> None:
     """Write result.npz, result_frames.npz and input.npz into the run folder ``root`` (atomically).
 
-    ``simulated`` and ``hand_contact`` are both given (a simulated run) or both None (a kinematic
-    output: no result_frames.npz; every frame counts as produced, contact is judged geometrically).
-    result.npz is written last, so its presence marks the run finished.
+    ``simulated`` and ``hand_contact`` are both given (a simulated run: stored in result.npz as
+    ``simulated`` / ``simulated_contact`` and in result_frames.npz) or both None (a kinematic output:
+    no result_frames.npz and no flags in result.npz, whatever ``output`` carried; every frame counts
+    as produced, contact is judged geometrically). result.npz is written last, so its presence marks
+    the run finished.
     """
     root = Path(root)
     if simulated is None or hand_contact is None:
         if simulated is not None or hand_contact is not None:
             raise ValueError("give both simulated and hand_contact, or neither")
         save(kinematic_input, root / INPUT_NPZ)
-        save(output, root / RESULT_NPZ)
+        save(output.replace(simulated=None, simulated_contact=None), root / RESULT_NPZ)
         return
     t = output.num_frames
     simulated = np.asarray(simulated, dtype=bool)
@@ -73,19 +78,22 @@ def write_run_result(root: Path, output: HOISequence, kinematic_input: HOISequen
     with atomic_path(root / FRAMES_NPZ) as tmp:
         with open(tmp, "wb") as fh:
             np.savez(fh, simulated=simulated, hand_contact=hand_contact)
-    save(output, root / RESULT_NPZ)
+    save(output.replace(simulated=simulated, simulated_contact=hand_contact), root / RESULT_NPZ)
 
 
 def read_run_result(root: Path) -> RunResult:
-    """Read a finished run; a missing or bad file raises RephoError naming it."""
+    """Read a finished run; a missing or bad file raises RephoError naming it.
+
+    The simulated-frame mask and hand contact come from result.npz's own flags, else (an older run
+    folder) from result_frames.npz, else they are None (a kinematic output)."""
     root = Path(root)
     for name in (RESULT_NPZ, INPUT_NPZ):
         if not (root / name).is_file():
             raise input_error(root / name, None, "missing: not a finished run folder")
     output, kin = load(root / RESULT_NPZ), load(root / INPUT_NPZ)
-    simulated = hand_contact = None
+    simulated, hand_contact = output.simulated, output.simulated_contact
     frames = root / FRAMES_NPZ
-    if frames.is_file():
+    if simulated is None and frames.is_file():
         try:
             with np.load(frames, allow_pickle=False) as npz:
                 simulated, hand_contact = npz["simulated"].astype(bool), npz["hand_contact"].astype(bool)
