@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 from eval_synth import box_sequence
 
@@ -12,11 +13,12 @@ from repho.cli.commands_eval import _paths
 from repho.data.sequence import load, save
 from repho.errors import RephoError
 from repho.eval.config import METRICS
+from repho.eval.noise import add_noise
 from repho.pipeline.batch import batch
-from repho.pipeline.benchmark import BenchmarkPlan, benchmark, clip_names, plan_jobs, prepare_inputs
+from repho.pipeline.benchmark import BenchmarkPlan, benchmark, clip_names, plan_jobs, prepare_inputs, write_report
 from repho.pipeline.jobs import METRICS_JSON, Job, Resources, run_job, run_jobs
 from repho.pipeline.methods import check_methods
-from repho.pipeline.run_result import RESULT_NPZ
+from repho.pipeline.run_result import RESULT_NPZ, write_run_result
 
 SMALL = dataclasses.replace(METRICS, surface_samples=400, align_samples=100, failure_object_points=64)
 
@@ -88,3 +90,66 @@ def test_benchmark_all_methods_with_tiny_budgets(tmp_path):
     assert set(table["methods"]) == {"kinematic", "baseline", "recover"}
     for row in table["methods"].values():
         assert 0.0 <= row["sr_f"] <= 100.0
+
+
+def _synthetic_runs(tmp_path):
+    """A clip and three finished run folders: kinematic (all frames), baseline (simulated 0-11, then
+    fallback), recover (pieces 0-4 and 6-24, fallback at 5 and from 25)."""
+    gt = box_sequence(num_frames=30)
+    gt_path, noisy_path = save(gt, tmp_path / "gt.npz"), save(add_noise(gt, "low", 0), tmp_path / "noisy.npz")
+    noisy = load(noisy_path)
+    masks = {"baseline": np.arange(30) < 12, "recover": (np.arange(30) < 25) & (np.arange(30) != 5)}
+    jobs = []
+    for k, method in enumerate(("kinematic", "baseline", "recover")):
+        run_dir = tmp_path / "runs" / method / "clip"
+        if method == "kinematic":
+            write_run_result(run_dir, noisy, noisy, None, None)
+        else:
+            write_run_result(run_dir, add_noise(gt, "low", 10 + k), noisy, masks[method], np.asarray(noisy.contact))
+        jobs.append(Job("clip", method, noisy_path, gt_path, run_dir))
+    payloads = [run_job(job, 1.0, None, "cpu", SMALL) for job in jobs]
+    return jobs, payloads
+
+
+def test_report_scores_table1_and_table2_protocols(tmp_path):
+    jobs, payloads = _synthetic_runs(tmp_path)
+    out = tmp_path / "report"
+    table = write_report(out, ("kinematic", "baseline", "recover"), jobs, payloads, {"clip": 30.0}, "t", SMALL)
+    rows, block = table["methods"], table["intersection"]
+    assert rows["recover"]["sr_f"] == pytest.approx(100 * 19 / 30)  # the 6-24 piece
+    assert rows["recover"]["coverage"] == pytest.approx(80.0)
+    assert rows["baseline"]["sr_f"] == pytest.approx(40.0) and rows["recover"]["accuracy_frames"] == 19
+    assert set(block) == {"kinematic", "recover"}
+    assert block["recover"]["segments"] == {"clip": [6, 11]} and block["kinematic"]["segments"] == {"clip": [0, 11]}
+    pair = block["recover"]
+    assert pair["method"]["accuracy_frames"] == pair["baseline"]["accuracy_frames"] == 6
+    assert pair["method"]["mpjpe_world_cm"] != pytest.approx(rows["recover"]["mpjpe_world_cm"])  # other frames
+    # kinematic covers every frame, so the baseline on kinematic ∩ baseline is the baseline on its own segment
+    for key in ("mpjpe_cm", "human_cd_cm", "object_rot_deg"):
+        assert block["kinematic"]["baseline"][key] == pytest.approx(rows["baseline"][key], rel=1e-9), key
+    md = (out / "table.md").read_text()
+    assert "(Table 1 protocol)" in md and "(Table 2 / S.6 protocol)" in md
+    assert "| recover on recover ∩ baseline | 6 |" in md and "| baseline on recover ∩ baseline | 6 |" in md
+    assert json.loads((out / "table.json").read_text())["intersection"]["recover"]["segments"]["clip"] == [6, 11]
+    seg = (out / "segments.md").read_text()
+    assert "| clip | recover | 6 | 24 | 0-4, 6-24 |" in seg and "| clip | recover ∩ baseline | 6 | 11 |" in seg
+
+
+def test_report_without_a_baseline_omits_the_intersection_with_a_note(tmp_path):
+    jobs, payloads = _synthetic_runs(tmp_path)
+    keep = [i for i, job in enumerate(jobs) if job.method != "baseline"]
+    table = write_report(tmp_path / "report", ("kinematic", "recover"), [jobs[i] for i in keep],
+                         [payloads[i] for i in keep], {"clip": 30.0}, "t", SMALL)
+    assert table["intersection"] is None
+    md = (tmp_path / "report" / "table.md").read_text()
+    assert "No `baseline` run in this benchmark" in md and "∩" not in md
+    assert "∩" not in (tmp_path / "report" / "segments.md").read_text()
+
+
+def test_cached_evaluations_of_an_older_version_are_redone(tmp_path):
+    jobs, payloads = _synthetic_runs(tmp_path)
+    path = jobs[2].run_dir / METRICS_JSON
+    old = {k: v for k, v in payloads[2].items() if k not in ("evaluation_version", "coverage")}
+    path.write_text(json.dumps(old))
+    again = run_job(jobs[2], 1.0, None, "cpu", SMALL)
+    assert again == payloads[2] and json.loads(path.read_text())["coverage"] == pytest.approx(80.0)

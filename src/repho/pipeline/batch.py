@@ -36,4 +36,4 @@ def batch(inputs: tuple[Path, ...], out: Path, methods: tuple[str, ...], budget_
             for m in methods for name, path in zip(clip_names(inputs), inputs)]
     payloads = run_jobs(jobs, budget_minutes * 60.0, init, preset, resources, cfg, on_done, body_models)
     title = f"Batch: {len(inputs)} sequences, budget {budget_minutes:g} min per run"
-    return write_report(out, methods, jobs, payloads, fps_of, title)
+    return write_report(out, methods, jobs, payloads, fps_of, title, cfg, body_models)

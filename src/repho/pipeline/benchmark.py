@@ -5,14 +5,19 @@ evaluations are kept)::
 
     DIR/inputs/<clip>/gt.npz, noisy.npz    the clean clip and its noisy version (eval/noise.py)
     DIR/runs/<method>/<clip>/               one run folder per (clip, method) + metrics.json, curves.npz
-    DIR/table.md, DIR/table.json            Table S.4 widened with 3D and plausibility columns
-    DIR/segments.md                         successful segments per (clip, method), as Table S.5
+    DIR/table.md, DIR/table.json            Table S.4 widened with coverage, 3D and plausibility columns
+                                            (3D on each method's own segment: Table 1 protocol), and
+                                            3D metrics on the intersection with the baseline's
+                                            segment (Table 2 / S.6 protocol) when ``baseline`` ran
+    DIR/segments.md                         the counted successful segment per (clip, method), as
+                                            Table S.5, and its intersection with the baseline's, as S.6
     DIR/plots/                              bars per method, per-clip error curves and contact timelines
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,10 +28,32 @@ from repho.errors import RephoError
 from repho.eval import plots
 from repho.eval.config import METRICS, MetricConfig
 from repho.eval.noise import add_noise, check_level
-from repho.eval.report import SequenceEvaluation, aggregate, markdown_table
+from repho.eval.report import INTERSECTION_COLUMNS, SequenceEvaluation, aggregate, aggregate_accuracy, markdown_table
+from repho.eval.success import counted_segment, intersection, segments
+from repho.pipeline.evaluate import accuracy_on_run
 from repho.pipeline.jobs import Job, Resources, load_curves, run_jobs
 from repho.pipeline.methods import check_methods
 from repho.utils.atomic import write_text_atomic
+
+
+BASELINE = "baseline"
+"""The method whose successful frames the Table 2 protocol intersects with (InterMimic's place in the
+paper's Table 2 and Table S.6)."""
+
+TABLE1_NOTE = (
+    "SR-F: frames of each clip's one counted successful segment (its longest successful run, as in "
+    "Table S.5) over all frames; SR-B: clips whose counted segment covers every frame; Coverage: "
+    "successful frames in any simulated piece (kinematic fallback between pieces) over all frames. "
+    "Success: S.6 rules vs each method's input. 3D metrics on each method's own counted segment "
+    "(Table 1 protocol; VisTracker alignment); plausibility on all frames (docs/metrics.md)."
+)
+"""Explanation printed under the main table of table.md."""
+TABLE2_NOTE = (
+    "Per clip, the frames inside both the method's and the baseline's counted segments (segments.md, "
+    "Table S.6 layout); both rows of a pair are scored on the same frames, the similarity alignment "
+    "refitted on them. Frames: scored frames over all clips (ground-truth-valid frames only)."
+)
+"""Explanation printed under the Table 2 protocol table."""
 
 
 @dataclass(frozen=True)
@@ -92,32 +119,100 @@ def _evaluation(job: Job, payload: dict[str, Any]) -> SequenceEvaluation:
                               failures=payload["failures"], curves=curves)
 
 
+def _span(frames) -> tuple[str, str]:
+    """(start, end inclusive) of a one-run (T,) bool mask as table cells; – when empty."""
+    seg = counted_segment(frames)
+    return ("–", "–") if seg is None else (str(seg[0]), str(seg[1] - 1))
+
+
+def intersection_block(jobs: Sequence[Job], evaluations: Sequence[SequenceEvaluation], cfg: MetricConfig = METRICS,
+                       body_models: Path | None = None) -> dict[str, dict[str, Any]] | None:
+    """Table 2 / S.6 protocol: per method other than :data:`BASELINE`, the 3D metrics of that method
+    and of the baseline, both on the frames inside both methods' counted segments, over the clips
+    both ran (aggregated as :func:`repho.eval.report.aggregate_accuracy`). None when the baseline
+    did not run.
+
+    Returns method -> ``{"method": metrics, "baseline": metrics, "segments": clip -> [start, end]
+    or None}``.
+    """
+    baseline = {job.name: (job, ev) for job, ev in zip(jobs, evaluations) if job.method == BASELINE}
+    if not baseline:
+        return None
+    pairs: dict[str, dict[str, Any]] = {}
+    for job, ev in zip(jobs, evaluations):
+        if job.method == BASELINE or job.name not in baseline:
+            continue
+        base_job, base_ev = baseline[job.name]
+        frames = intersection(ev.success, base_ev.success)
+        pair = pairs.setdefault(job.method, {"method": [], "baseline": [], "segments": {}})
+        seg = counted_segment(frames)
+        pair["segments"][job.name] = None if seg is None else [seg[0], seg[1] - 1]
+        pair["method"].append(accuracy_on_run(job.run_dir, job.gt_path, frames, cfg, body_models))
+        pair["baseline"].append(accuracy_on_run(base_job.run_dir, base_job.gt_path, frames, cfg, body_models))
+    return {m: {"method": aggregate_accuracy(p["method"]), "baseline": aggregate_accuracy(p["baseline"]),
+                "segments": p["segments"]} for m, p in pairs.items()}
+
+
+def _table2_markdown(block: dict[str, dict[str, Any]] | None) -> str:
+    head = "## Each method and the baseline on the frames where both succeed (Table 2 / S.6 protocol)\n\n"
+    if block is None:
+        return head + (f"No `{BASELINE}` run in this benchmark: the 3D metrics on the intersection with the "
+                       "baseline's successful frames are omitted.\n")
+    if not block:
+        return head + f"Only `{BASELINE}` ran: there is no other method to intersect with.\n"
+    rows = {}
+    for method, pair in block.items():
+        rows[f"{method} on {method} ∩ {BASELINE}"] = pair["method"]
+        rows[f"{BASELINE} on {method} ∩ {BASELINE}"] = pair["baseline"]
+    return head + markdown_table(rows, INTERSECTION_COLUMNS) + "\n" + TABLE2_NOTE + "\n"
+
+
+def _segments_markdown(jobs: Sequence[Job], evaluations: Sequence[SequenceEvaluation],
+                       block: dict[str, dict[str, Any]] | None) -> str:
+    lines = ["# Successful segments", "", "## The segment SR-F counts, per (clip, method) (Table S.5 layout)", "",
+             "| Sequence | Method | Start Frame | End Frame | All successful pieces |", "|---|---|---:|---:|---|"]
+    for job, ev in zip(jobs, evaluations):
+        start, end = _span(ev.segment)
+        pieces = ", ".join(f"{a}-{b}" for a, b in segments(ev.success)) or "–"
+        lines.append(f"| {job.name} | {job.method} | {start} | {end} | {pieces} |")
+    if block:
+        lines += ["", f"## Intersection with the `{BASELINE}` segment (Table S.6 layout)", "",
+                  "| Sequence | Method | Start Frame | End Frame |", "|---|---|---:|---:|"]
+        for method, pair in block.items():
+            for name, seg in pair["segments"].items():
+                start, end = ("–", "–") if seg is None else (str(seg[0]), str(seg[1]))
+                lines.append(f"| {name} | {method} ∩ {BASELINE} | {start} | {end} |")
+    return "\n".join(lines) + "\n"
+
+
 def write_report(out: Path, methods: tuple[str, ...], jobs: list[Job], payloads: list[dict[str, Any]],
-                 fps_of: dict[str, float], title: str) -> dict[str, Any]:
-    """table.md, table.json, segments.md and plots/ from finished jobs; returns the table.json content."""
+                 fps_of: dict[str, float], title: str, cfg: MetricConfig = METRICS,
+                 body_models: Path | None = None) -> dict[str, Any]:
+    """table.md, table.json, segments.md and plots/ from finished jobs; returns the table.json content.
+
+    ``cfg`` / ``body_models``: how the Table 2 protocol block rescores the runs on the intersections
+    (the same settings the jobs were evaluated with)."""
     per_method: dict[str, list[SequenceEvaluation]] = {m: [] for m in methods}
     per_clip: dict[str, dict[str, dict]] = {}
+    evaluations = []
     for job, payload in zip(jobs, payloads):
         ev = _evaluation(job, payload)
+        evaluations.append(ev)
         per_method[job.method].append(ev)
         per_clip.setdefault(job.name, {})[job.method] = ev.curves
     rows = {m: aggregate(evs) for m, evs in per_method.items() if evs}
+    block = intersection_block(jobs, evaluations, cfg, body_models)
     table = {
         "title": title,
         "methods": rows,
+        "intersection": block,
         "sequences": {f"{job.method}/{job.name}": payload for job, payload in zip(jobs, payloads)},
     }
     write_text_atomic(Path(out) / "table.json", json.dumps(table, indent=2, default=float) + "\n")
-    write_text_atomic(Path(out) / "table.md", f"# {title}\n\n" + markdown_table(rows) +
-                      "\nSR-B / SR-F: S.6 rules vs each method's input; 3D metrics on successful frames "
-                      "(VisTracker protocol); plausibility on all frames (docs/metrics.md).\n")
-    seg_lines = ["| Sequence | Method | Start Frame | End Frame |", "|---|---|---:|---:|"]
-    for job, payload in zip(jobs, payloads):
-        for seg in filter(None, payload["segments"].split(";")):
-            start, end = seg.split("-")
-            seg_lines.append(f"| {job.name} | {job.method} | {start} | {end} |")
-    write_text_atomic(Path(out) / "segments.md", "# Successful segments (Table S.5 layout)\n\n" +
-                      "\n".join(seg_lines) + "\n")
+    write_text_atomic(Path(out) / "table.md", f"# {title}\n\n"
+                      "## Each method on its own successful segment (Table 1 protocol)\n\n" + markdown_table(rows) +
+                      "\n" + TABLE1_NOTE + "\n\n" + _table2_markdown(block))
+    write_text_atomic(Path(out) / "segments.md", _segments_markdown(jobs, evaluations, block))
     plot_dir = Path(out) / "plots"
     plots.plot_method_bars(rows, plot_dir / "methods.png")
     for name, curves in per_clip.items():
@@ -142,4 +237,4 @@ def benchmark(plan: BenchmarkPlan, resources: Resources, cfg: MetricConfig = MET
                         plan.body_models)
     fps_of = {name: load(gt).fps for name, gt, _ in inputs}
     title = f"Benchmark: {len(inputs)} clips, noise {plan.noise}, budget {plan.budget_minutes:g} min per run"
-    return write_report(plan.out, plan.methods, jobs, payloads, fps_of, title)
+    return write_report(plan.out, plan.methods, jobs, payloads, fps_of, title, cfg, plan.body_models)

@@ -12,11 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from repho.data.body_model import BodyModel, load_body_model, model_folder
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.data.sequence import HOISequence
 from repho.eval.config import METRICS, MetricConfig
-from repho.eval.report import SequenceEvaluation, evaluate_sequence
+from repho.eval.report import Metrics, SequenceEvaluation, accuracy_on_frames, evaluate_sequence
 from repho.pipeline.run_result import is_run_folder, read_run_result
 
 
@@ -49,6 +51,16 @@ def evaluate_path(pred: Path, gt: Path | None = None, ref: Path | None = None,
     model = _body_model(body_models, [gt_seq, reference, pred_seq])
     return evaluate_sequence(pred_seq, reference, gt_seq, pred_seq.simulated_contact, pred_seq.simulated, cfg,
                              body_model=model)
+
+
+def accuracy_on_run(run_dir: Path, gt: Path | None, frames: np.ndarray, cfg: MetricConfig = METRICS,
+                    body_models: Path | None = None) -> Metrics:
+    """3D metrics of a finished run's output vs ``gt`` on the (T,) bool ``frames`` (Table 2 protocol:
+    the intersection with the baseline's segment), with the surfaces :func:`evaluate_path` uses;
+    all None (0 frames) without ``gt``."""
+    run, gt_seq = read_run_result(Path(run_dir)), _load(gt)
+    model = None if gt_seq is None else _body_model(body_models, [gt_seq, run.input, run.output])
+    return accuracy_on_frames(run.output, gt_seq, frames, cfg, model)
 
 
 def summary(evaluation: SequenceEvaluation) -> dict[str, Any]:
