@@ -1,8 +1,10 @@
 """``repho evaluate``: metrics of one finished run folder or one sequence file.
 
 A run folder is evaluated against its own kinematic input (S.6 rules) with its simulated-frame
-mask and simulated hand contact; a plain sequence file is a kinematic prediction, checked against
-``ref`` (default ``gt``, else itself).
+mask and simulated hand contact; a plain sequence file against ``ref`` (default ``gt``, else
+itself), with the file's own ``simulated`` / ``simulated_contact`` flags when it has them (a run's
+result.npz: scored like its folder, fallback frames failing) and as a kinematic prediction (every
+frame produced) when it has not.
 """
 
 from __future__ import annotations
@@ -10,11 +12,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from repho.data.body_model import BodyModel, load_body_model, model_folder
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.data.sequence import HOISequence
 from repho.eval.config import METRICS, MetricConfig
-from repho.eval.report import SequenceEvaluation, evaluate_sequence
+from repho.eval.report import Metrics, SequenceEvaluation, accuracy_on_frames, evaluate_sequence
 from repho.pipeline.run_result import is_run_folder, read_run_result
 
 
@@ -45,7 +49,18 @@ def evaluate_path(pred: Path, gt: Path | None = None, ref: Path | None = None,
     pred_seq = _load(pred)
     reference = _load(ref) or gt_seq or pred_seq
     model = _body_model(body_models, [gt_seq, reference, pred_seq])
-    return evaluate_sequence(pred_seq, reference, gt_seq, None, None, cfg, body_model=model)
+    return evaluate_sequence(pred_seq, reference, gt_seq, pred_seq.simulated_contact, pred_seq.simulated, cfg,
+                             body_model=model)
+
+
+def accuracy_on_run(run_dir: Path, gt: Path | None, frames: np.ndarray, cfg: MetricConfig = METRICS,
+                    body_models: Path | None = None) -> Metrics:
+    """3D metrics of a finished run's output vs ``gt`` on the (T,) bool ``frames`` (Table 2 protocol:
+    the intersection with the baseline's segment), with the surfaces :func:`evaluate_path` uses;
+    all None (0 frames) without ``gt``."""
+    run, gt_seq = read_run_result(Path(run_dir)), _load(gt)
+    model = None if gt_seq is None else _body_model(body_models, [gt_seq, run.input, run.output])
+    return accuracy_on_frames(run.output, gt_seq, frames, cfg, model)
 
 
 def summary(evaluation: SequenceEvaluation) -> dict[str, Any]:
