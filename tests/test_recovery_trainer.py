@@ -82,6 +82,22 @@ def test_resume_from_checkpoint_is_exact():
         assert torch.equal(pa, pb)
 
 
+def test_a_checkpoint_with_an_empty_rsi_queue_loads(tmp_path):
+    from repho.rl.checkpoint import load_checkpoint, save_checkpoint
+
+    a = make(CFG)
+    a.train_epoch()
+    a.prepare_checkpoint()
+    a.learners[-1].sampler.queue = np.zeros(0, dtype=np.int64)  # every frame of the traversal drawn
+    state = a.state_dict()
+    save_checkpoint(tmp_path / "c.pt", state["agents"], {}, {"learners": state["learners"]})
+    learners = load_checkpoint(tmp_path / "c.pt", restore_rng=False)["extra"]["learners"]
+    b = make(CFG)
+    b.load_state_dict({**state, "learners": learners})
+    assert b.learners[-1].sampler.queue.shape == (0,) and b.learners[-1].sampler.queue.dtype == np.int64
+    np.testing.assert_array_equal(b.learners[1].sampler.queue, a.learners[1].sampler.queue)
+
+
 def test_forward_only_trains_one_direction_with_three_open_slots():
     tr = make(CFG.replace(forward_only=True))
     for _ in range(4):

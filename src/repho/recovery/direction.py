@@ -114,7 +114,8 @@ class DirectionLearner:
         ``runner.start()``, so no episode is half-recorded)."""
         return {
             "buffers": to_arrays(self.bufs, with_states=True),
-            "sampler": {"adaptive": self.sampler.adaptive, "queue": self.sampler.queue.copy()},
+            # a list: an empty numpy array pickles a ``bytes()`` call, which a weights-only load refuses
+            "sampler": {"adaptive": self.sampler.adaptive, "queue": self.sampler.queue.tolist()},
             "runner": self.runner.state_dict(),
             "starts": self.recorder.starts(),
             "epoch": self.epoch,
