@@ -1,4 +1,5 @@
-"""End to end on MuJoCo: a tiny sequence, tiny networks, few envs; every output file; resume; CLI."""
+"""End to end on MuJoCo: a tiny sequence, tiny networks, few envs; every output file; one full
+checkpoint and small policy snapshots; exact resume; --init from a snapshot; CLI."""
 
 from __future__ import annotations
 
@@ -16,13 +17,14 @@ from repho.pipeline.recovery_problem import build_recovery_problem
 from repho.pipeline.run_folder import create, reopen
 from repho.pipeline.run_result import read_run_result
 from repho.presets import resolve
+from repho.rl.checkpoint import load_checkpoint
 
 GL = bool(os.environ.get("MUJOCO_GL"))
 """Rendering needs an OpenGL backend chosen before MuJoCo loads (MUJOCO_GL=egl / osmesa)."""
 
 OVERRIDES = {
     "rl.num_envs": 4, "rl.horizon": 6, "rl.minibatch_size": 12, "rl.mini_epochs": 1, "rl.actor_hidden": [16],
-    "rl.critic_hidden": [16], "rl.max_epochs": 3, "rl.checkpoint_every": 2, "recovery.traverse_rsi_epochs": 1,
+    "rl.critic_hidden": [16], "rl.max_epochs": 3, "rl.checkpoint_every": 1, "recovery.traverse_rsi_epochs": 1,
     "recovery.l_valid_1": 2, "recovery.l_valid_2": 4, "recovery.m": 1, "recovery.n1": 2, "recovery.n2": 3,
     "recovery.cross_period": 2, "recovery.track_period": 2,
 }
@@ -60,6 +62,73 @@ def test_writes_every_output(run):
     # frames the simulation did not produce are the input exactly
     inp = load(root / "input.npz")
     np.testing.assert_array_equal(res.output.root_pos[~res.simulated], inp.root_pos[~res.simulated])
+
+
+def test_one_full_checkpoint_and_small_policy_snapshots(run):
+    folder, cfg, problem, summary = run
+    files = sorted(p.name for p in folder.checkpoint_dir.iterdir())
+    assert files == ["epoch_00001.pt", "epoch_00002.pt", "last.pt"]  # checkpoint_every=1, 3 epochs
+    full = load_checkpoint(folder.last_checkpoint, restore_rng=False)
+    assert "actor_opt" in full["agents"]["forward"] and full["runners"] and "learners" in full["extra"]
+    full_bytes = folder.last_checkpoint.stat().st_size
+    for epoch in (1, 2):
+        path = folder.epoch_checkpoint(epoch)
+        snap = load_checkpoint(path, restore_rng=False)
+        assert sorted(snap["agents"]) == ["backward", "forward"] and snap["runners"] == {}
+        for policy in snap["agents"].values():
+            assert sorted(policy) == ["action_dim", "actor", "critic", "normalizer", "obs_dim"]
+        assert snap["extra"]["epoch"] == epoch and "learners" not in snap["extra"]
+        # Adam keeps two moments per parameter, so the full checkpoint holds every network weight
+        # three times (plus buffers, runners); a copy of it (the old epoch file) fails this
+        assert 3 * path.stat().st_size < full_bytes
+
+
+def test_recover_and_train_init_from_a_snapshot(run, tmp_path):
+    import torch
+
+    from repho.data.sequence import save
+    from repho.pipeline.tracking_problem import build_problem
+    from repho.pipeline.train import train
+
+    folder, cfg, problem, summary = run
+    snapshot = folder.epoch_checkpoint(2)
+    expected = load_checkpoint(snapshot, restore_rng=False)["agents"]["forward"]
+    zero = resolve("cpu", {**OVERRIDES, "rl.max_epochs": 0, "rl.seed": 9})
+    rec = create(tmp_path / "rec", zero, tmp_path / "in.npz")
+    recover(problem, rec, zero, init=snapshot, render=False)
+    seq_path = tmp_path / "in.npz"
+    save(standing_sequence(12), seq_path)
+    tr = create(tmp_path / "train", zero, seq_path)
+    train(build_problem(seq_path, None, zero), tr, zero, init=snapshot)
+    started = load_checkpoint(rec.last_checkpoint, restore_rng=False)["agents"]
+    trained = load_checkpoint(tr.last_checkpoint, restore_rng=False)["agents"]
+    for policy in (started["forward"], started["backward"], trained["policy"]):
+        for part in ("actor", "critic", "normalizer"):
+            for key, value in expected[part].items():
+                torch.testing.assert_close(policy[part][key], value, rtol=0, atol=0)
+
+
+def test_resume_from_last_pt_matches_the_uninterrupted_run(tmp_path):
+    import torch
+
+    seq = standing_sequence(12)
+    cfg4 = resolve("cpu", {**OVERRIDES, "rl.max_epochs": 4, "rl.checkpoint_every": 2})
+    problem = build_recovery_problem(seq, cfg4)
+    full = create(tmp_path / "full", cfg4, tmp_path / "in.npz")
+    recover(problem, full, cfg4, render=False)
+    cfg2 = dataclasses.replace(cfg4, rl=dataclasses.replace(cfg4.rl, max_epochs=2))
+    cut = create(tmp_path / "cut", cfg2, tmp_path / "in.npz")
+    recover(problem, cut, cfg2, render=False)
+    cut, _ = reopen(cut.root)
+    recover(problem, cut, cfg4, resume=True, render=False)
+    a = load_checkpoint(full.last_checkpoint, restore_rng=False)
+    b = load_checkpoint(cut.last_checkpoint, restore_rng=False)
+    assert a["extra"]["epoch"] == b["extra"]["epoch"] == 4
+    for name in ("forward", "backward"):
+        for key, value in a["agents"][name]["actor"].items():
+            torch.testing.assert_close(b["agents"][name]["actor"][key], value, rtol=0, atol=0)
+        for key, value in a["extra"]["learners"][name]["buffers"].items():
+            np.testing.assert_array_equal(b["extra"]["learners"][name]["buffers"][key], value, err_msg=key)
 
 
 def test_resume_continues_from_the_checkpoint(run):

@@ -2,15 +2,20 @@
 
 Two policies (forward, backward) start from the same initial policy (``--init``: another run's
 policy, else one random initialisation copied to both) and are trained side by side by
-:class:`repho.recovery.trainer.RecoveryTrainer`. Checkpoints (both policies, optimisers, buffers,
-samplers, RNG states) every ``rl.checkpoint_every`` epochs, at the end, on Ctrl-C (after the
-current epoch; a second Ctrl-C aborts) and when the time budget runs out; ``resume`` continues
-from ``checkpoints/last.pt`` exactly.
+:class:`repho.recovery.trainer.RecoveryTrainer`. One full checkpoint ``checkpoints/last.pt`` (both
+policies, optimisers, buffers, samplers, runners, RNG states), rewritten atomically every
+``rl.checkpoint_every`` epochs, at the end, on Ctrl-C (after the current epoch; a second Ctrl-C
+aborts) and when the time budget runs out; ``resume`` continues from it exactly. Each periodic
+checkpoint also leaves a policy-only snapshot ``checkpoints/epoch_NNNNN.pt`` (both directions'
+networks and normalisers, no optimisers, buffers or runners), which ``--init`` of ``repho recover``
+and ``repho train`` read; so a run folder keeps one full checkpoint however long it trains.
 
-Outputs in the run folder (besides config.json, run.json, tb/, checkpoints/):
+Outputs in the run folder (besides config.json, run.json, tb/):
 
 | file | content |
 |---|---|
+| checkpoints/last.pt | the full, resumable checkpoint (the latest one only) |
+| checkpoints/epoch_NNNNN.pt | policy-only snapshot at each periodic checkpoint |
 | result.npz, result_frames.npz, input.npz | the run result contract (docs/architecture.md) |
 | segments.json | simulated frame ranges and the S.6 rule that ended each (like Table S.5) |
 | buffers.npz | per frame and slot: L, R, writer direction, epoch, for each buffer and direction |
@@ -96,12 +101,11 @@ def recover(
         trainer.start()
     writer = SummaryWriter(str(folder.tensorboard_dir), purge_step=trainer.epoch if resume else None)
 
-    def checkpoint(with_epoch_file: bool) -> None:
+    def checkpoint(with_snapshot: bool) -> None:
         trainer.prepare_checkpoint()
-        path = folder.epoch_checkpoint(trainer.epoch) if with_epoch_file else None
         save_trainer(folder.last_checkpoint, trainer, cfg)
-        if path is not None:
-            save_trainer(path, trainer, cfg)
+        if with_snapshot:
+            save_policies(folder.epoch_checkpoint(trainer.epoch), trainer, cfg)
 
     stop = _StopFlag()
     epoch_s: list[float] = []
@@ -117,7 +121,7 @@ def recover(
                 res = compute_result(problem, trainer, result_env, cfg)
                 write_intermediate(folder, problem, res, trainer.epoch)
                 _log_result(writer, trainer, res)
-                checkpoint(with_epoch_file=True)
+                checkpoint(with_snapshot=True)
             if stop.requested:
                 stopped_by = "interrupted"
                 break
@@ -126,7 +130,7 @@ def recover(
                 break
     res = compute_result(problem, trainer, result_env, cfg)
     _log_result(writer, trainer, res)
-    checkpoint(with_epoch_file=False)
+    checkpoint(with_snapshot=False)
     outputs = write_outputs(folder, problem, trainer, res, render)
     summary = {
         "run_folder": str(folder.root),
@@ -162,7 +166,8 @@ def build_trainer(make_env: EnvFactory, problem: RecoveryProblem, cfg: RunConfig
 
 
 def initial_policy(path: Path) -> dict[str, Any]:
-    """pi_pre from a checkpoint: ``policy`` (repho train) or ``forward`` (repho recover)."""
+    """pi_pre from a checkpoint: ``policy`` (repho train) or ``forward`` (repho recover), a full
+    ``last.pt`` or a policy-only ``epoch_NNNNN.pt`` snapshot of either."""
     agents = load_checkpoint(path, restore_rng=False)["agents"]
     for name in ("policy", "forward"):
         if name in agents:
@@ -177,6 +182,14 @@ def save_trainer(path: Path, trainer: RecoveryTrainer, cfg: RunConfig) -> None:
     runners = {name: ls.pop("runner") for name, ls in learners.items()}
     extra = {"epoch": state["epoch"], "directions": state["directions"], "learners": learners, "config": to_json(cfg)}
     save_checkpoint(path, state["agents"], runners, extra)
+
+
+def save_policies(path: Path, trainer: RecoveryTrainer, cfg: RunConfig) -> None:
+    """A policy-only snapshot: per direction the networks and normaliser (no optimisers, buffers,
+    samplers or runners), the epoch and the config; enough to act or to ``--init``, not to resume."""
+    agents = {direction_name(d): lr.agent.policy_state_dict() for d, lr in trainer.learners.items()}
+    extra = {"epoch": trainer.epoch, "directions": list(trainer.directions), "config": to_json(cfg)}
+    save_checkpoint(path, agents, {}, extra)
 
 
 def trainer_state(payload: dict[str, Any]) -> dict[str, Any]:
