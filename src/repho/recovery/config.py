@@ -140,8 +140,10 @@ class SearchRecoveryConfig:
     since there are only a few)."""
     track_period: int = 1
     """Epochs between tracking-target updates (Alg. 3: every 100 of 2000; here every epoch)."""
-    seconds_per_frame: float = 2.5
-    """Default wall budget per frame of the clip when no budget is given (300 frames: 12.5 min)."""
+    seconds_per_frame: float = 2.8
+    """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
+    a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the
+    2-core machine) do not both fit, so the budget split decides (pipeline/recover_search.py)."""
 
     def __post_init__(self) -> None:
         if self.tracker not in TRACKERS:

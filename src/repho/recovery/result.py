@@ -31,6 +31,8 @@ PHYSICS = "physics"
 """``ended_by`` when the simulation went non-finite."""
 FALLBACK = "kinematic_fallback"
 """``ended_by`` of a fallback range (it ends where simulation restarts)."""
+BUDGET = "budget"
+"""``ended_by`` of a segment the time budget ended."""
 
 
 @dataclass(frozen=True)
@@ -45,7 +47,8 @@ class Segment:
     """True: produced by the simulation; False: the kinematic input (fallback)."""
     ended_by: str
     """What ended it: an S.6 rule (``object``, ``contact``, ``root_height``, ``joints``, several
-    joined by ``+``), :data:`PHYSICS`, :data:`END`, or :data:`FALLBACK`."""
+    joined by ``+``), :data:`PHYSICS`, :data:`END`, :data:`BUDGET` (the time budget ended it),
+    ``time_limit`` (a rollout cut short without a failure), or :data:`FALLBACK`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,7 +138,9 @@ def recover_result(
     while True:
         left = None if deadline is None else deadline - time.monotonic()
         if left is not None and left <= 0:
-            segments.append(Segment(frame, t_all - 1, False, FALLBACK))
+            first = frame + 1 if simulated[frame] else frame  # a piece that stopped here holds frame
+            if first <= t_all - 1:
+                segments.append(Segment(first, t_all - 1, False, FALLBACK))
             break
         run = tracker.rollout(frame, start_state, FORWARD, t_all, left)
         pos, rule = failure_position(run, kin, cfg)
@@ -149,7 +154,8 @@ def recover_result(
             states[f[:good]] = run.rollout.states[:good]
             simulated[f[:good]] = True
             contact[f[:good]] = run.hand_contact[:good]
-            ended = END if pos is None and f[good - 1] == t_all - 1 else (rule or "time_limit")
+            stop = BUDGET if deadline is not None and time.monotonic() >= deadline else "time_limit"
+            ended = END if pos is None and f[good - 1] == t_all - 1 else (rule or stop)
             segments.append(Segment(int(f[0]), int(f[good - 1]), True, ended))
         if pos is None and f[-1] == t_all - 1:
             break

@@ -17,7 +17,8 @@ budget. What the recovery reads from it:
 The tracking target is the reference the search reads (``Reference.replace_targets``), shared
 with the candidate simulator. Rollouts are deterministic for (start, frame, direction, target,
 seed): a :class:`RolloutCache` lets the recovery ask for the same rollout twice without paying
-for it twice (the result pass starts from a state an earlier rollout already started from).
+for it twice, and continues a search the time budget cut (the result pass starts from a state an
+earlier rollout already started from).
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import torch
 
 from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
-from repho.control.search import BUDGET, END, Progress, SamplingTracker, new_search, result_of
+from repho.control.search import BUDGET, END, Progress, SamplingTracker, SearchState, new_search, result_of
 from repho.recovery.buffers import HAND_JOINTS
 from repho.recovery.contact_points import contact_points
 from repho.recovery.inference import InferenceRollout
@@ -44,23 +45,48 @@ StartFix = Callable[[np.ndarray], np.ndarray]
 
 
 @dataclass
+class CachedSearch:
+    """One search of the cache: its state, the target version it was last run under, its rollout."""
+
+    search: SearchState
+    """The search (continued in place when it was cut by the time budget)."""
+    version: int
+    """The direction's target version when it last ran."""
+    run: InferenceRollout | None
+    """Its measured rollout once it ended on its own (last frame, ``max_steps``, or giving up);
+    None while it was cut by the time budget."""
+
+
+@dataclass
 class RolloutCache:
-    """Rollouts already run, by (frame, direction, start state, target version, seed, max_steps).
+    """Searches already run, by (frame, direction, start state, seed, max_steps).
 
-    Only rollouts that ended on their own (the last frame or ``max_steps`` reached, or the search
-    giving up) are kept."""
+    A search is a deterministic function of those and of the targets it read: the frames from its
+    start to the farthest window it reached, plus the look-ahead and one frame for the velocity
+    differences. An entry is valid while none of those frames' targets changed since it ran; then
+    asking for the same rollout returns it (finished) or continues it exactly where the time
+    budget cut it (the search state is resumable, docs/tracking.md)."""
 
-    entries: dict[str, InferenceRollout] = field(default_factory=dict)
-    """Key -> rollout."""
+    entries: dict[str, CachedSearch] = field(default_factory=dict)
+    """Key -> search."""
     hits: int = 0
-    """Rollouts served from the cache."""
+    """Rollouts served finished from the cache."""
+    continued: int = 0
+    """Rollouts that continued a search the budget had cut."""
 
     @staticmethod
-    def key(frame: int, direction: int, state: np.ndarray, version: int, seed: int, max_steps: int) -> str:
-        """A digest of everything a rollout depends on."""
+    def key(frame: int, direction: int, state: np.ndarray, seed: int, max_steps: int) -> str:
+        """A digest of everything a rollout depends on but the targets."""
         h = hashlib.sha1(np.ascontiguousarray(state, dtype=np.float64).tobytes())
-        h.update(f"{frame}/{direction}/{version}/{seed}/{max_steps}".encode())
+        h.update(f"{frame}/{direction}/{seed}/{max_steps}".encode())
         return h.hexdigest()
+
+
+def frames_read(search: SearchState, horizon: int, num_frames: int) -> tuple[int, int]:
+    """(first, last) reference frames whose targets ``search`` has read so far."""
+    reached = [search.start_frame] + [node.frame for node in search.nodes]
+    lo, hi = min(reached) - horizon - 1, max(reached) + horizon + 1
+    return max(lo, 0), min(hi, num_frames - 1)
 
 
 @dataclass
@@ -101,7 +127,9 @@ class SearchTracker:
         self.seed = int(seed)
         self.num_frames = reference.num_frames
         self.version = {1: 0, -1: 0}
-        """Per direction, how many times its tracking target changed (part of the cache key)."""
+        """Per direction, how many times its tracking target changed."""
+        self.changed = {1: np.zeros(self.num_frames, dtype=np.int64), -1: np.zeros(self.num_frames, dtype=np.int64)}
+        """Per direction and frame, the version at which its target last changed (0: the input)."""
         self.cache = RolloutCache()
         self.stats = SearchRolloutStats()
         self.last_stopped = ""
@@ -112,30 +140,46 @@ class SearchTracker:
     # ---------------------------------------------------------------------------- Tracker
     def rollout(self, frame: int, state: np.ndarray, direction: int, max_steps: int,
                 budget_s: float | None = None) -> InferenceRollout:
-        """One search from ``state`` at ``frame`` (module doc)."""
+        """One search from ``state`` at ``frame`` (module doc), from the cache when it holds it."""
         start = self.start_fix(np.asarray(state, dtype=np.float64))
         end = self.num_frames - 1 if direction == 1 else 0
         max_steps = int(min(max_steps, abs(end - frame)))
-        key = RolloutCache.key(frame, direction, start, self.version[direction], self.seed, max_steps)
-        if key in self.cache.entries:
+        key = RolloutCache.key(frame, direction, start, self.seed, max_steps)
+        entry = self.cache.entries.get(key)
+        if entry is not None and not self._unchanged(entry, direction):
+            entry = None
+        if entry is not None and entry.run is not None:
             self.cache.hits += 1
-            return self.cache.entries[key]
-        # the search ends at the frame max_steps away (its window and look-ahead are cut there)
-        search = new_search(start, frame, frame + direction * max_steps, direction, self.seed)
+            return entry.run
+        if entry is None:
+            # the search ends at the frame max_steps away (its window and look-ahead are cut there)
+            entry = CachedSearch(new_search(start, frame, frame + direction * max_steps, direction, self.seed),
+                                 self.version[direction], None)
+            self.cache.entries[key] = entry
+        else:
+            self.cache.continued += 1
+            entry.search.stopped = ""
+        search = entry.search
+        before = (len(result_of(search).frames), search.control_steps, search.seconds)
         if max_steps > 0:
             self.search.run(search, budget_s=budget_s, on_progress=self.on_progress)
         res = result_of(search)
         self.last_stopped = search.stopped
         self.stats.rollouts += 1
-        self.stats.frames += len(res.frames) - 1
-        self.stats.control_steps += search.control_steps
-        self.stats.seconds += search.seconds
+        self.stats.frames += max(len(res.frames) - before[0], 0)
+        self.stats.control_steps += search.control_steps - before[1]
+        self.stats.seconds += search.seconds - before[2]
         gave_up = search.stopped not in ("", END, BUDGET)
         run = self._measured(res.frames, res.states, res.hand_contact, res.step_cost, direction, gave_up,
                              search.failed_by)
-        if search.stopped != BUDGET:  # one cut by the time budget would have gone on with more time
-            self.cache.entries[key] = run
+        entry.version = self.version[direction]
+        entry.run = None if search.stopped == BUDGET else run
         return run
+
+    def _unchanged(self, entry: CachedSearch, direction: int) -> bool:
+        """No target the entry's search read changed since it last ran."""
+        lo, hi = frames_read(entry.search, self.cfg.horizon, self.num_frames)
+        return int(self.changed[direction][lo:hi + 1].max()) <= entry.version
 
     def set_tracking_target(self, direction: int, frames: np.ndarray, states: np.ndarray,
                             source_direction: int) -> None:
@@ -146,6 +190,7 @@ class SearchTracker:
         self.reference.replace_targets(direction, np.asarray(frames), targets, source_direction)
         self.sim.targets_changed()
         self.version[direction] += 1
+        self.changed[direction][np.asarray(frames, dtype=np.int64)] = self.version[direction]
 
     def set_contact_table(self, direction: int, table: np.ndarray) -> None:
         """Stored in the reference (the search's cost does not use Eq. 10's contact points)."""

@@ -1,0 +1,64 @@
+"""SearchTracker's rollout cache: exact continuation of a search the budget cut, and invalidation
+when a target it read changes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from repho.assets.scene import build_scene
+from repho.control.candidates import make_simulator
+from repho.control.config import TrackerConfig
+from repho.data.example import generate_example
+from repho.presets import resolve
+from repho.recovery.search_tracker import SearchTracker
+from repho.sim.config import SimConfig
+from repho.sim.factory import make_backend
+from repho.sim.state import StateLayout
+from repho.task.reference import StateTargets, build_reference
+
+T = 16
+TC = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=1)
+
+
+def _tracker() -> SearchTracker:
+    cfg = resolve("cpu")
+    seq = generate_example().slice(0, T)
+    scene = build_scene(seq, cfg.scene)
+    ref = build_reference(seq, scene, cfg.task)
+    sim = make_simulator(make_backend(scene, TC.samples, SimConfig()), scene, ref, cfg.task, TC, cfg.sim.substeps)
+    return SearchTracker(sim, TC, ref, StateTargets(scene), StateLayout.from_scene(scene).qvel, lambda s: s,
+                         cfg.task.contact_point_distance, seed=0)
+
+
+def _start(tracker: SearchTracker) -> np.ndarray:
+    return tracker.reference.kinematic_states(np.array([0]), 1)[0]
+
+
+def test_a_search_cut_by_the_budget_continues_to_the_uninterrupted_result():
+    fresh = _tracker()
+    whole = fresh.rollout(0, _start(fresh), 1, 9)
+    cut = _tracker()
+    first = cut.rollout(0, _start(cut), 1, 9, budget_s=0.0)
+    assert first.rollout.frames.tolist() == [0] and not first.terminated
+    cut.rollout(0, _start(cut), 1, 9, budget_s=0.4)  # cut somewhere (or not at all)
+    again = cut.rollout(0, _start(cut), 1, 9)
+    assert cut.cache.continued >= 1
+    np.testing.assert_array_equal(again.rollout.frames, whole.rollout.frames)
+    np.testing.assert_array_equal(again.rollout.states, whole.rollout.states)
+    hits = cut.cache.hits
+    assert cut.rollout(0, _start(cut), 1, 9) is again and cut.cache.hits == hits + 1
+
+
+def test_a_target_change_invalidates_only_searches_that_read_it():
+    tracker = _tracker()
+    run = tracker.rollout(0, _start(tracker), 1, 3)  # reads frames 0..3 + 6 look-ahead + 1 = 10
+    far = tracker.reference.kinematic_states(np.array([14]), 1)
+    tracker.set_tracking_target(1, np.array([14]), far, 1)
+    assert tracker.rollout(0, _start(tracker), 1, 3) is run
+    tracker.set_tracking_target(-1, np.array([2]), far, 1)  # the other direction's target
+    assert tracker.rollout(0, _start(tracker), 1, 3) is run
+    near = tracker.reference.kinematic_states(np.array([8]), 1)
+    near[:3] += 0.05
+    tracker.set_tracking_target(1, np.array([8]), near, 1)
+    rerun = tracker.rollout(0, _start(tracker), 1, 3)
+    assert rerun is not run and tracker.stats.rollouts == 2
