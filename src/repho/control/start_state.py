@@ -22,6 +22,9 @@ from repho.sim.state import STATE_SPEC, StateLayout
 MAX_DROP = 0.05
 """Metres: a humanoid whose lowest point floats up to this high is lowered onto the ground (farther
 up it is left alone: a jump or a sitting pose may really float)."""
+TOLERANCE = 1e-4
+"""Metres: a gap or penetration this small is left alone, so that a state this function returned
+comes back unchanged (a rollout cache keys on the start state)."""
 DIST_MAX = 1.0
 """Metres: the search radius of the geom distance queries."""
 
@@ -70,11 +73,11 @@ def valid_start_state(model: mujoco.MjModel, layout: StateLayout, state: np.ndar
     obj_z = qpos.start + layout.object_qpos + 2
     forward()
     gap = _min_distance(model, data, human_geoms, [ground])
-    human_shift = -gap if gap < 0 or gap <= MAX_DROP else 0.0
+    human_shift = -gap if abs(gap) > TOLERANCE and (gap < 0 or gap <= MAX_DROP) else 0.0
     out[root_z] += human_shift
     forward()
     obj_gap = _min_distance(model, data, obj_geoms, [ground])
-    object_shift = -obj_gap if obj_gap < 0 else 0.0
+    object_shift = -obj_gap if obj_gap < -TOLERANCE else 0.0
     out[obj_z] += object_shift
     forward()
     inside = _min_distance(model, data, human_geoms, obj_geoms)
