@@ -12,7 +12,8 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
 - every ``cross_period`` epochs the inter-direction cross update (Alg. 3 lines 41-53), every
   ``track_period`` epochs the tracking-target update (lines 54-73): a rollout of each direction
   from its best stored state, whose states replace B_track where the stricter conditions hold;
-  the new targets go into the reference the searches read;
+  the new targets go into the reference the searches read; within an epoch each direction gets an
+  equal share of the time left;
 - **result**: the forward rollout from frame 0 with restarts from buffer states, S.6 checked
   against the input (:func:`repho.recovery.result.recover_result`), given the time left.
 
@@ -93,7 +94,7 @@ class SearchRecovery:
         self.epoch += 1
         report = SearchEpoch(self.epoch, 0.0)
         tally: Counter[str] = Counter()
-        for d in self.directions:
+        for i, d in enumerate(self.directions):
             name = direction_name(d)
             bufs, sampler = self.bufs[d], self.samplers[d]
             if maybe_switch(sampler, bufs, self.epoch, self.cfg):
@@ -101,19 +102,22 @@ class SearchRecovery:
             self.tracker.set_contact_table(d, contact_table(bufs.self_.cp, bufs.self_.length))
             if on_phase is not None:
                 on_phase(f"epoch {self.epoch}: {name}")
+            # each direction gets an equal share of the time left (a search the share cuts is
+            # continued exactly when the same rollout is asked for again)
+            share = time.monotonic() + (deadline - time.monotonic()) / (len(self.directions) - i)
             starts = self._starts(d)
-            for i in range(len(starts.frames)):
-                left = deadline - time.monotonic()
+            for k in range(len(starts.frames)):
+                left = share - time.monotonic()
                 if left <= 0:
                     break
-                frame = int(starts.frames[i])
-                run = self.tracker.rollout(frame, starts.states[i], d, self._max_steps(), left)
+                frame = int(starts.frames[k])
+                run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(), left)
                 stats = intra_update(bufs, run.rollout, self.cfg, sampler.adaptive, self.epoch, self.kin[d])
                 tally[f"{name}/rollouts"] += 1
                 tally[f"{name}/frames"] += run.rollout.steps
                 tally[f"{name}/self_writes"] += stats.self_writes
                 tally[f"{name}/cross_writes"] += stats.cross_writes
-                report.events.append(f"{name}: {frame} -> {run.rollout.t_end} ({_ending(run)})")
+                report.events.append(f"{name}: {frame} -> {run.rollout.t_end} ({self._ending(run)})")
         if not self.cfg.forward_only and self.epoch % self.cfg.cross_period == 0:
             written = inter_cross_update(self.bufs[1], self.bufs[-1], self.cfg, self.epoch, self.kin,
                                          self.tracker.time_reversed)
@@ -145,6 +149,12 @@ class SearchRecovery:
             return Starts(frames=frames, slots=np.array([-1]), states=states, cps=cps)
         return Starts(frames=np.concatenate([frames, rest.frames]), slots=np.concatenate([[-1], rest.slots]),
                       states=np.concatenate([states, rest.states]), cps=np.concatenate([cps, rest.cps]))
+
+    def _ending(self, run: InferenceRollout) -> str:
+        if run.terminated:
+            return "gave up: " + ("+".join(run.causes) or "no survivor")
+        last = self.num_frames - 1 if run.rollout.direction == FORWARD else 0
+        return "ended" if run.rollout.t_end == last else "stopped: time share or max_rollout_frames"
 
     def _max_steps(self) -> int:
         cap = self.schedule.max_rollout_frames
@@ -184,7 +194,3 @@ class SearchRecovery:
                 for d, b in self.bufs.items()}
 
 
-def _ending(run: InferenceRollout) -> str:
-    if run.terminated:
-        return "gave up: " + ("+".join(run.causes) or "no survivor")
-    return "ended"
