@@ -12,7 +12,7 @@ from repho.assets.scene import build_scene
 from repho.control.candidates import BatchOutcome, make_simulator
 from repho.control.config import TrackerConfig
 from repho.control.result import replay_controls
-from repho.control.search import END, SamplingTracker, _merge, new_search, result_of
+from repho.control.search import END, START, Boundary, Node, SamplingTracker, _merge, farthest_node, new_search, result_of
 from repho.control.state_io import load_search_state, save_search_state
 from repho.data.example import generate_example
 from repho.presets import resolve
@@ -144,3 +144,21 @@ def test_an_impossible_window_stops_with_a_clear_reason():
     assert "joints" in state.stopped
     r = result_of(state)
     assert not r.finished and r.states.shape[0] == 1
+
+
+def _node(parent, frame, cost):
+    return Node(parent=parent, frame=frame, targets=np.zeros((3, 153)), states=np.full((3, 2), float(frame)),
+                hand_contact=np.zeros((3, 2), dtype=bool), step_cost=np.full(3, cost), counters=np.zeros(2),
+                knots=np.zeros((2, 153)), horizon=9)
+
+
+def test_the_result_after_a_backtrack_is_the_trajectory_that_reached_farthest():
+    state = new_search(np.zeros(2), 0, 30, 1, seed=0)
+    state.nodes = [_node(START, 3, 1.0), _node(START, 3, 2.0),  # window 0-3, two elites
+                   _node(0, 6, 5.0), _node(1, 6, 1.0)]          # window 3-6 from each
+    state.stack = [Boundary(0, [START]), Boundary(3, [0, 1])]   # backtracked from 6 to 3
+    assert farthest_node(state) == 3  # at frame 6, total cost 2 + 1 beats 1 + 5
+    r = result_of(state)
+    assert r.frames.tolist() == list(range(7)) and r.states[-1, 0] == 6.0
+    state.stack.append(Boundary(6, [2, 3]))  # the boundary is the farthest: its best elite
+    assert farthest_node(state) == 2

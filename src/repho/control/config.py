@@ -116,11 +116,13 @@ class TrackerConfig:
     windows back, then searches them again wider)."""
     cost: CostConfig = dataclasses.field(default_factory=CostConfig)
     """Weights of the tracking cost."""
-    load_compensation: bool = False
+    load_compensation: bool = True
     """Add the feed-forward offsets that carry the held object's load
-    (:mod:`repho.control.load`) to every candidate's PD targets. Off by default: on the built-in
-    example it tracked 64 frames with it against 79 without (seed 0, one run each, 10-minute budget,
-    docs/tracking.md)."""
+    (:mod:`repho.control.load`) to every candidate's PD targets. On by default: on the ``medium``
+    noisy largebox clip (noise seed 0) the forward search tracked all 128 frames in 108 s with it
+    and stopped at frame 55 of 128 after 6 minutes without (seed 0, one run each, 2026-12-18); on
+    the built-in example it tracked 64 frames with it against 79 without (one run each; the lift
+    fails either way). docs/tracking.md."""
     lift_height: float = 0.05
     """Metres above its lowest reference height from which the object counts as carried by the
     hands alone (load compensation applies there)."""

@@ -331,10 +331,34 @@ def _concat(a: BatchOutcome, b: BatchOutcome) -> BatchOutcome:
                                         "step_cost", "counters")})
 
 
+def farthest_node(state: SearchState) -> int:
+    """The node whose trajectory reaches farthest from the start: the current boundary's best elite
+    when no committed window went farther, else, among the nodes at the farthest frame (reached
+    before a backtrack), the one whose trajectory has the lowest total cost."""
+    top = state.stack[-1].nodes[0]
+    if not state.nodes:
+        return top
+    depth = [abs(node.frame - state.start_frame) for node in state.nodes]
+    far = max(depth)
+    if top != START and depth[top] == far:
+        return top
+    best, best_cost = top, np.inf
+    for i in (i for i, d in enumerate(depth) if d == far):
+        cost, nid = 0.0, i
+        while nid != START:
+            cost += float(state.nodes[nid].step_cost.sum())
+            nid = state.nodes[nid].parent
+        if cost < best_cost:
+            best, best_cost = i, cost
+    return best
+
+
 def result_of(state: SearchState) -> TrackResult:
-    """The best elite's trajectory from the start to the current boundary."""
+    """The trajectory of :func:`farthest_node`, from the start to the farthest frame the search
+    reached (every window of it was committed, so every S.6 rule held on it: a later backtrack only
+    means the search found no way on from there)."""
     chain: list[Node] = []
-    nid = state.stack[-1].nodes[0]
+    nid = farthest_node(state)
     while nid != START:
         chain.append(state.nodes[nid])
         nid = chain[-1].parent
