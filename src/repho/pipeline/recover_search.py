@@ -2,9 +2,10 @@
 
 :class:`repho.recovery.search_recovery.SearchRecovery` runs Algorithms 2-3 with searches as
 rollouts (:class:`repho.recovery.search_tracker.SearchTracker`), then the result pass. The wall
-budget (``--budget-minutes``, else ``search_recovery.seconds_per_frame`` x frames) is split: the
-epochs run while the time left exceeds the result pass's estimate (frames x the measured search
-time per frame; a third of the budget before anything is measured), the result pass gets the rest.
+budget (``--budget-minutes``, else ``search_recovery.seconds_per_frame`` x frames) is split: an
+epoch starts only while the time left exceeds the result pass's reserve (:func:`result_reserve`)
+plus the last epoch's duration, the result pass gets the rest (after a tracking-target update it
+searches the whole clip again, so it must fit).
 
 Outputs in the run folder (besides config.json and run.json):
 
@@ -58,6 +59,19 @@ LOG_JSON = "recovery_log.json"
 VIDEO_MP4 = "recover.mp4"
 
 
+RESULT_MARGIN = 1.5
+"""The result pass's reserve is this many times frames x the measured search time per frame (a
+search that backtracks takes longer than the average frame)."""
+
+
+def result_reserve(budget_s: float, seconds_per_frame: float | None, num_frames: int) -> float:
+    """Seconds kept for the result pass: a third of the budget before anything is measured, else
+    :data:`RESULT_MARGIN` x frames x the measured seconds per frame."""
+    if seconds_per_frame is None:
+        return budget_s / 3
+    return RESULT_MARGIN * seconds_per_frame * num_frames
+
+
 def default_budget_s(cfg: RunConfig, num_frames: int) -> float:
     """The wall budget of a run given none: ``seconds_per_frame`` x frames."""
     return cfg.search_recovery.seconds_per_frame * num_frames
@@ -96,14 +110,14 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
         kin = {d: problem.reference.kinematic_states(np.arange(t_all), d) for d in (1, -1)}
         recovery = SearchRecovery(tracker, kin, cfg.recovery, cfg.search_recovery, cfg.rl.seed)
         stopped_by = "max_epochs"
+        last_epoch_s = 0.0
         while recovery.epoch < cfg.search_recovery.max_epochs:
-            spf = tracker.stats.seconds_per_frame
-            reserve = budget / 3 if spf is None else spf * t_all
-            explore_deadline = deadline - reserve
-            if time.monotonic() >= explore_deadline:
+            explore_deadline = deadline - result_reserve(budget, tracker.stats.seconds_per_frame, t_all)
+            if time.monotonic() + last_epoch_s >= explore_deadline:
                 stopped_by = "budget"
                 break
             report = recovery.run_epoch(explore_deadline, phase)
+            last_epoch_s = report.seconds
             log.append({"epoch": report.epoch, "seconds": round(report.seconds, 2), "counts": report.counts,
                         "events": report.events})
         phase("result")
