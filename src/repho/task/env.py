@@ -25,15 +25,13 @@ import numpy as np
 import torch
 
 from repho.errors import RephoError
+from repho.task.actions import ACTION_DIM, pd_targets
 from repho.task.config import TaskConfig
 from repho.task import rewards as R
 from repho.task import terminations as T
 from repho.task.observations import PhysState, RefFrames, observation_dim, observe, phys_state_from_frame
 from repho.task.reference import HAND_JOINTS, Reference
 from repho.utils.atomic import atomic_path
-
-ACTION_DIM = 153
-"""51 joints x 3 hinges, SMPL-H order (docs/architecture.md, Actuators)."""
 
 BODY_HINGES = 63
 """Hinges of the 21 body joints (SMPL-H joints 1-21); the 90 after them move the 30 fingers. The
@@ -185,19 +183,14 @@ class TrackingEnv:
 
     # --------------------------------------------------------------------------- helpers
     def _pd_targets(self, actions: torch.Tensor) -> torch.Tensor:
-        """(E, action_dim) actions -> (E, 153) hinge PD targets (ActionConfig)."""
-        cfg = self.cfg.action
-        a = actions.to(self.device, torch.float32).clamp(-cfg.clip, cfg.clip)
-        targets = cfg.scale * a
-        if cfg.mode == "absolute" and self.action_dim == ACTION_DIM:
-            return targets
+        """(E, action_dim) actions -> (E, 153) hinge PD targets (ActionConfig; float64 actions are
+        mapped in float64, :func:`repho.task.actions.pd_targets`)."""
+        actions = actions.to(self.device)
+        if self.cfg.action.mode == "absolute" and self.action_dim == ACTION_DIM:
+            return pd_targets(actions, None, self.cfg.action)
         nxt = self.reference.clamp(self.frame + self.direction)
         ref = self.reference.hinge_at(nxt, self.direction).reshape(self.num_envs, -1)
-        if cfg.mode == "relative":
-            targets = targets + ref[:, : self.action_dim]
-        if self.action_dim == ACTION_DIM:
-            return targets
-        return torch.cat([targets, ref[:, self.action_dim :]], dim=1)  # fingers follow the reference
+        return pd_targets(actions, ref, self.cfg.action)
 
     def _sim_frame(self, env_ids: np.ndarray | None = None):
         """The backend's SimFrame (of all envs, or of ``env_ids``) with every tensor on the
