@@ -153,3 +153,45 @@ class PPOConfig:
             # with the same learning per epoch (docs/learning.md); float32 elsewhere.
             precision="auto",
         )
+
+
+@dataclass(frozen=True)
+class BCConfig:
+    """Behaviour cloning of the sampling tracker's demonstrations (:mod:`repho.rl.bc`), the warm
+    start ``repho pretrain`` gives PPO. Not in the paper: its pi_pre is an InterMimic policy
+    pre-trained on many sequences, which repho does not have."""
+
+    epochs: int = 300
+    """Passes over the training pairs."""
+    batch_size: int = 256
+    """Pairs per Adam step (the last step of an epoch takes the remainder)."""
+    lr: float = 1e-3
+    """Adam learning rate of the actor (MSE of its action mean to the demonstrated action)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic (MSE to the discounted returns of the demonstration)."""
+    held_out: float = 0.1
+    """Share of the pairs (chosen at random, seeded) kept out of training to measure the action
+    error on; at least one pair each side when there are two or more."""
+    bootstrap_steps: int = 10
+    """The return after a demonstration's last step is the mean reward of its last this-many steps
+    over (1 - gamma): the tracker's states are alive there (a truncation, as PPO bootstraps one)."""
+    seed: int = 0
+    """Seed of the held-out split and of the minibatch order."""
+
+    def __post_init__(self) -> None:
+        if self.epochs < 0 or self.batch_size < 1 or self.bootstrap_steps < 1:
+            raise RephoError("config: bc: epochs must be >= 0, batch_size and bootstrap_steps >= 1")
+        if not 0.0 <= self.held_out < 1.0:
+            raise RephoError(f"config: bc.held_out: {self.held_out} is not in [0, 1)")
+        if self.lr <= 0 or self.critic_lr <= 0:
+            raise RephoError("config: bc: learning rates must be > 0")
+
+    @classmethod
+    def paper(cls) -> BCConfig:
+        """The defaults (the paper has no behaviour cloning to copy)."""
+        return cls()
+
+    @classmethod
+    def cpu(cls) -> BCConfig:
+        """The same: cloning a few hundred pairs takes seconds on 2 cores."""
+        return cls()
