@@ -31,6 +31,7 @@ COMMAND_MODULES = (
     "repho.cli.commands_sim",
     "repho.cli.commands_recover",
     "repho.cli.commands_track",
+    "repho.cli.commands_pretrain",
 )
 """Modules that add sub-commands; each has ``register(app: typer.Typer) -> None``."""
 

@@ -1,0 +1,99 @@
+"""``repho pretrain`` end to end: a short ``repho track`` run of the example, its controls replayed
+bit-exactly as demonstrations, a cloned policy that ``repho train --init`` and ``repho recover
+--init`` start from, and one-line errors for bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from repho.cli.main import main
+from repho.data.example import generate_example
+from repho.data.sequence import save
+from repho.presets import resolve
+from repho.rl.checkpoint import load_checkpoint
+
+FRAMES = 10
+SMALL_SEARCH = ["--set", "control.samples=16", "--set", "control.elites=4", "--set", "control.window=3",
+                "--set", "control.lookahead=3", "--set", "control.rounds=2"]
+NETS = {"rl.actor_hidden": [32], "rl.critic_hidden": [32]}
+NET_SET = [x for k, v in NETS.items() for x in ("--set", f"{k}={json.dumps(v)}")]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("pretrain")
+    seq = root / "ex10.npz"
+    save(generate_example().slice(0, FRAMES), seq)
+    track = root / "track"
+    # seed 1: the search moves off the reference from step 3 on (seed 0 keeps the zero plan here)
+    assert main(["track", str(seq), "--out", str(track), "--seed", "1", "--no-video", *SMALL_SEARCH]) == 0
+    out = root / "pre"
+    assert main(["pretrain", str(track), "--out", str(out), "--epochs", "30", *NET_SET]) == 0
+    return root, seq, track, out
+
+
+def test_writes_a_policy_and_its_report(runs):
+    root, seq, track, out = runs
+    rep = json.loads((out / "pretrain.json").read_text())
+    assert rep["pairs"] == FRAMES - 1 and rep["pairs_train"] + rep["pairs_held_out"] == FRAMES - 1
+    (replay,) = rep["replays"]
+    assert replay["bit_exact"] and replay["max_state_deviation"] == 0.0 and replay["exact_steps"] == FRAMES - 1
+    assert replay["terminated_steps"] == 0 and rep["clipped_share"] == 0.0
+    assert rep["held_out_action_rmse_before"] > 0 and len(rep["held_out_curve"]) == 30
+    with np.load(track / "controls.npz") as c:  # the search did move off the reference
+        assert np.abs(c["targets"]).max() > 0
+    ckpt = load_checkpoint(out / "checkpoints" / "last.pt", restore_rng=False)
+    assert sorted(ckpt["agents"]) == ["policy"] and ckpt["runners"] == {}
+    assert sorted(ckpt["agents"]["policy"]) == ["action_dim", "actor", "critic", "normalizer", "obs_dim"]
+    assert float(ckpt["agents"]["policy"]["normalizer"]["count"]) == rep["pairs_train"]
+    for name in ("config.json", "run.json"):
+        assert (out / name).is_file()
+
+
+def test_train_and_recover_start_from_it(runs, tmp_path):
+    from repho.pipeline.recover import recover
+    from repho.pipeline.recovery_problem import build_recovery_problem
+    from repho.pipeline.run_folder import create
+    from repho.pipeline.tracking_problem import build_problem
+    from repho.pipeline.train import train
+
+    root, seq, track, out = runs
+    ckpt = out / "checkpoints" / "last.pt"
+    expected = load_checkpoint(ckpt, restore_rng=False)["agents"]["policy"]
+    zero = resolve("cpu", {**NETS, "rl.num_envs": 2, "rl.horizon": 4, "rl.minibatch_size": 8, "rl.max_epochs": 0,
+                           "rl.seed": 9})
+    tr = create(tmp_path / "train", zero, seq)
+    train(build_problem(seq, None, zero), tr, zero, init=ckpt)
+    rec = create(tmp_path / "rec", zero, seq)
+    from repho.data.sequence import load
+
+    recover(build_recovery_problem(load(seq), zero), rec, zero, init=ckpt, render=False)
+    started = load_checkpoint(rec.last_checkpoint, restore_rng=False)["agents"]
+    trained = load_checkpoint(tr.last_checkpoint, restore_rng=False)["agents"]
+    for policy in (trained["policy"], started["forward"], started["backward"]):
+        for part in ("actor", "critic", "normalizer"):
+            for key, value in expected[part].items():
+                torch.testing.assert_close(policy[part][key], value, rtol=0, atol=0)
+
+
+def _error(capsys, args) -> str:
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("repho: error:") and "\n" not in err and "Traceback" not in err
+    return err
+
+
+def test_bad_input_is_a_one_line_error(runs, tmp_path, capsys):
+    root, seq, track, out = runs
+    assert "missing" in _error(capsys, ["pretrain", str(tmp_path), "--out", str(tmp_path / "a")])
+    assert "not a folder" in _error(capsys, ["pretrain", str(tmp_path / "none"), "--out", str(tmp_path / "b")])
+    assert "already holds a run" in _error(capsys, ["pretrain", str(track), "--out", str(out)])
+    # tracked with 2 physics substeps, cloned for 4: the controls would not replay
+    assert "scene/sim" in _error(capsys, ["pretrain", str(track), "--out", str(tmp_path / "c"), "--set", "sim.substeps=4"])
+    for name in ("a", "b", "c"):
+        assert not (tmp_path / name).exists()  # nothing written for a refused input
