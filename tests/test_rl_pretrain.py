@@ -32,7 +32,8 @@ def runs(tmp_path_factory):
     # seed 1: the search moves off the reference from step 3 on (seed 0 keeps the zero plan here)
     assert main(["track", str(seq), "--out", str(track), "--seed", "1", "--no-video", *SMALL_SEARCH]) == 0
     out = root / "pre"
-    assert main(["pretrain", str(track), "--out", str(out), "--epochs", "30", *NET_SET]) == 0
+    assert main(["pretrain", str(track), "--out", str(out), "--epochs", "30", "--dagger-rounds", "1", *NET_SET,
+                 *SMALL_SEARCH]) == 0
     return root, seq, track, out
 
 
@@ -49,7 +50,14 @@ def test_writes_a_policy_and_its_report(runs):
     ckpt = load_checkpoint(out / "checkpoints" / "last.pt", restore_rng=False)
     assert sorted(ckpt["agents"]) == ["policy"] and ckpt["runners"] == {}
     assert sorted(ckpt["agents"]["policy"]) == ["action_dim", "actor", "critic", "normalizer", "obs_dim"]
-    assert float(ckpt["agents"]["policy"]["normalizer"]["count"]) == rep["pairs_train"]
+    # the saved policy is the one cloned after the DAgger round: its normaliser saw the training share of all pairs
+    assert 0 < float(ckpt["agents"]["policy"]["normalizer"]["count"]) < rep["dagger_rounds"][0]["pairs_after"]
+    (dagger,) = rep["dagger_rounds"]
+    labelled = dagger["runs"][0]["pairs_labelled"]
+    assert labelled >= 1 and dagger["pairs_after"] == FRAMES - 1 + labelled  # the round added labelled pairs
+    (closed,) = rep["closed_loop"]
+    assert closed["start_frame"] == 0 and closed["frames_available"] == FRAMES - 1
+    assert 0 <= closed["frames_tracked"] <= FRAMES - 1
     for name in ("config.json", "run.json"):
         assert (out / name).is_file()
 

@@ -23,13 +23,14 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., "--out", help="Run folder to create."),
         preset: str = typer.Option("cpu", "--preset", help=f"One of {', '.join(PRESETS)} (the preset the runs were tracked with and `repho train` will use)."),
         epochs: int = typer.Option(None, "--epochs", min=0, help="Cloning passes over the pairs (default: the preset's bc.epochs)."),
+        dagger_rounds: int = typer.Option(0, "--dagger-rounds", min=0, help="DAgger rounds after cloning: roll the policy out, label its states with short searches (control.* config), clone again."),
         overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
         as_json: bool = typer.Option(False, "--json", help="Print pretrain.json."),
     ) -> None:
         """Clone a PPO policy from the sampling tracker's demonstrations (for `repho train --init`)."""
         from repho.pipeline.pretrain import check_runs, load_track_run, pretrain
         from repho.pipeline.run_folder import create
-        from repho.rl.config import BCConfig
+        from repho.rl.config import BCConfig, DAggerConfig
 
         cfg = resolve(preset, parse_overrides(overrides))
         bc = getattr(BCConfig, preset)()
@@ -38,7 +39,7 @@ def register(app: typer.Typer) -> None:
         runs = [load_track_run(path) for path in track_runs]
         check_runs(runs, cfg)  # a bad run fails before the folder is created
         folder = create(out, cfg, track_runs[0])
-        result = pretrain(runs, folder, cfg, bc)
+        result = pretrain(runs, folder, cfg, bc, dagger_rounds, getattr(DAggerConfig, preset)())
         emit({"run": str(folder.root), **result}, as_json, [
             f"run: {folder.root}",
             f"pairs: {result['pairs']} ({result['pairs_held_out']} held out), "
@@ -47,6 +48,11 @@ def register(app: typer.Typer) -> None:
             f"{_fmt(result['held_out_action_rmse_after_rad'])} rad",
             f"clipped actions: {100 * result['clipped_share']:.2f} %, beyond the PPO bound: "
             f"{100 * result['beyond_bounds_share']:.1f} %",
+            *[f"DAgger round {r['round']}: {sum(x['pairs_labelled'] for x in r['runs'])} pairs labelled, "
+              f"{r['pairs_after']} in all" for r in result["dagger_rounds"]],
+            *[f"closed loop from frame {c['start_frame']}: {c['frames_tracked']} of {c['frames_available']} frames "
+              f"(the demonstration: {c['demonstration_frames']}){' ' + ', '.join(c['causes']) if c['causes'] else ''}"
+              for c in result["closed_loop"]],
             f"checkpoint: {result['checkpoint']}",
         ])
 

@@ -2,14 +2,15 @@
 
 Each track run folder gives one demonstration: its ``controls.npz`` (PD targets, states, frames,
 direction) replayed through a 1-env :class:`repho.task.env.TrackingEnv` of its ``input.npz``
-(:mod:`repho.rl.demonstrations`), then :func:`repho.rl.bc.clone_demonstrations` fits one agent to
-all of them. Outputs in the run folder (besides config.json and run.json of
+(:mod:`repho.rl.demonstrations`), then :func:`repho.rl.bc.behaviour_clone` fits one agent to all
+of them; optional DAgger rounds (:mod:`repho.rl.dagger`) add the policy's own states labelled by
+short searches and clone a fresh agent on everything. Outputs in the run folder (besides config.json and run.json of
 :mod:`repho.pipeline.run_folder`):
 
 | file | content |
 |---|---|
 | checkpoints/last.pt | agents ``{policy: networks + normaliser}`` (policy only, like ``repho train``'s epoch snapshots): ``repho train --init`` and ``repho recover --tracker ppo --init`` start from it |
-| pretrain.json | pairs, held-out action error before / after, clipped share, replay exactness per run, seconds |
+| pretrain.json | pairs, held-out action error before / after, clipped share, replay exactness per run, the DAgger rounds, the final policy alone in closed loop from each run's start (frames before an S.6 failure), seconds |
 """
 
 from __future__ import annotations
@@ -24,15 +25,18 @@ from typing import Any
 import numpy as np
 import torch
 
+from repho.control.candidates import make_simulator
+from repho.control.search import SamplingTracker
 from repho.data.sequence import HOISequence, load
 from repho.errors import RephoError, input_error
 from repho.pipeline.run_folder import RunFolder
-from repho.pipeline.track import CONTROLS_NPZ, CONTROLS_SCHEMA, build_track_problem
+from repho.pipeline.track import CONTROLS_NPZ, CONTROLS_SCHEMA, TrackProblem, build_track_problem
 from repho.pipeline.train import POLICY
 from repho.presets import RunConfig, from_json, to_json
-from repho.rl.bc import BCReport, clone_demonstrations
+from repho.rl.bc import BCReport, behaviour_clone, demonstration_returns
 from repho.rl.checkpoint import save_checkpoint
-from repho.rl.config import BCConfig
+from repho.rl.config import BCConfig, DAggerConfig
+from repho.rl.dagger import Labels, PolicyRollout, label_states, rollout_policy
 from repho.rl.demonstrations import Demonstration, actions_for_targets, next_reference_hinges, replay_demonstration
 from repho.rl.ppo import PPOAgent
 from repho.sim.factory import make_backend
@@ -105,17 +109,22 @@ def check_same_physics(run: TrackRun, cfg: RunConfig) -> None:
                           "track and pretrain with the same --preset and scene/sim --set values")
 
 
-def demonstration_of(run: TrackRun, cfg: RunConfig) -> tuple[Demonstration, dict[str, Any]]:
-    """The run replayed through the env of ``cfg`` (its task, action mode), and what the replay gave."""
+def problem_of(run: TrackRun, cfg: RunConfig) -> TrackProblem:
+    """Scene and reference of the run's input under ``cfg`` (its physics checked to be the run's)."""
     check_same_physics(run, cfg)
     problem = build_track_problem(run.sequence, cfg)
-    if run.frames.max() >= problem.reference.num_frames:
+    if run.frames.max() >= problem.reference.num_frames or run.frames.min() < 0:
         raise input_error(run.root / CONTROLS_NPZ, "frames", f"reach frame {run.frames.max()}, the input has "
                                                             f"{problem.reference.num_frames}")
     if run.states.shape[1] != problem.layout.state_dim:
         raise input_error(run.root / CONTROLS_NPZ, "states", f"{run.states.shape[1]} wide, the scene's state is "
                                                             f"{problem.layout.state_dim}")
-    env = TrackingEnv(make_backend(problem.scene, 1, cfg.sim), problem.reference, cfg.task)
+    return problem
+
+
+def demonstration_of(run: TrackRun, problem: TrackProblem, cfg: RunConfig) -> tuple[Demonstration, dict[str, Any]]:
+    """The run replayed through the env of ``cfg`` (its task, action mode), and what the replay gave."""
+    env = eval_env(problem, cfg)
     try:
         fit = actions_for_targets(run.targets, next_reference_hinges(env, run.frames, run.direction), cfg.task.action,
                                   env.action_dim)
@@ -150,25 +159,99 @@ def check_runs(runs: list[TrackRun], cfg: RunConfig) -> None:
         check_same_physics(run, cfg)
 
 
-def pretrain(loaded: list[TrackRun], folder: RunFolder, cfg: RunConfig, bc: BCConfig) -> dict[str, Any]:
-    """Clone one policy from the track runs (:func:`load_track_run`) into ``folder``; returns the
-    pretrain.json dict."""
+def pretrain(loaded: list[TrackRun], folder: RunFolder, cfg: RunConfig, bc: BCConfig, dagger_rounds: int = 0,
+             dagger: DAggerConfig | None = None) -> dict[str, Any]:
+    """Clone one policy from the track runs (:func:`load_track_run`) into ``folder``, then
+    ``dagger_rounds`` DAgger rounds (each clones a fresh policy on all pairs so far); measure the
+    final policy in closed loop from each run's start state; returns the pretrain.json dict."""
     started = time.perf_counter()
     check_runs(loaded, cfg)
-    pairs = [demonstration_of(r, cfg) for r in loaded]
-    demos = [d for d, _ in pairs]
-    torch.manual_seed(cfg.rl.seed)
-    np.random.seed(cfg.rl.seed)
-    agent = PPOAgent(demos[0].obs.shape[1], demos[0].actions.shape[1], cfg.rl)
-    report = clone_demonstrations(agent, demos, bc)
+    dagger = dagger if dagger is not None else DAggerConfig()
+    problems = [problem_of(r, cfg) for r in loaded]
+    replayed = [demonstration_of(r, p, cfg) for r, p in zip(loaded, problems)]
+    demos = [d for d, _ in replayed]
+    obs = [d.obs for d in demos]
+    actions = [d.actions for d in demos]
+    returns = [demonstration_returns(d, cfg.rl.gamma, bc.bootstrap_steps) for d in demos]
+    agent, report = _clone(obs, actions, returns, cfg, bc)
+    first = report
+    rounds = []
+    for number in range(1, dagger_rounds + 1):
+        round_started = time.perf_counter()
+        entry: dict[str, Any] = {"round": number, "runs": []}
+        for run, problem in zip(loaded, problems):
+            rollout, labels = dagger_labels(agent, run, problem, cfg, dagger)
+            obs.append(labels.obs)
+            actions.append(labels.actions)
+            returns.append(labels.returns)
+            entry["runs"].append({"run": str(run.root), "frames_tracked_before": rollout.frames_tracked,
+                                  "states_tried": labels.tried, "pairs_labelled": int(len(labels.index)),
+                                  "labels_clipped": labels.clipped, "search_seconds": round(labels.seconds, 2)})
+        agent, report = _clone(obs, actions, returns, cfg, bc)
+        entry["pairs_after"] = int(sum(len(a) for a in actions))
+        entry["held_out_action_rmse_after"] = _number(report.action_rmse_after)
+        entry["seconds"] = round(time.perf_counter() - round_started, 2)
+        rounds.append(entry)
+    closed = [closed_loop(agent, run, problem, cfg) for run, problem in zip(loaded, problems)]
     save_checkpoint(folder.last_checkpoint, {POLICY: agent.policy_state_dict()}, {},
                     {"epoch": 0, "config": to_json(cfg), "bc": to_dict(bc)})
-    result = summary(demos, [r for _, r in pairs], report, cfg, bc, agent)
+    result = summary(demos, [r for _, r in replayed], first, cfg, bc, agent)
+    result["dagger_rounds"] = rounds
+    result["closed_loop"] = closed
     result["track_runs"] = [str(r.root) for r in loaded]
     result["checkpoint"] = str(folder.last_checkpoint)
     result["seconds"] = round(time.perf_counter() - started, 2)
     write_text_atomic(folder.root / PRETRAIN_JSON, json.dumps(result, indent=2) + "\n")
     return result
+
+
+def _clone(obs: list[np.ndarray], actions: list[np.ndarray], returns: list[np.ndarray], cfg: RunConfig,
+           bc: BCConfig) -> tuple[PPOAgent, BCReport]:
+    """A fresh agent (seeded with ``rl.seed``) cloned on all the pairs."""
+    torch.manual_seed(cfg.rl.seed)
+    np.random.seed(cfg.rl.seed)
+    x = np.concatenate(obs)
+    agent = PPOAgent(x.shape[1], actions[0].shape[1], cfg.rl)
+    return agent, behaviour_clone(agent, x, np.concatenate(actions), np.concatenate(returns), bc)
+
+
+def eval_env(problem: TrackProblem, cfg: RunConfig, num_envs: int = 1) -> TrackingEnv:
+    """A TrackingEnv of the problem without the training time limit (it may run the whole clip)."""
+    t = problem.reference.num_frames
+    task = dataclasses.replace(cfg.task, termination=dataclasses.replace(cfg.task.termination,
+                                                                          max_episode_length=t + 1))
+    return TrackingEnv(make_backend(problem.scene, num_envs, cfg.sim), problem.reference, task)
+
+
+def closed_loop(agent: PPOAgent, run: TrackRun, problem: TrackProblem, cfg: RunConfig) -> dict[str, Any]:
+    """The policy alone from the run's start state and frame to the end of the clip (or an S.6
+    failure): frames tracked, against the frames the tracker's demonstration covered."""
+    env = eval_env(problem, cfg)
+    try:
+        t = problem.reference.num_frames
+        rollout = rollout_policy(env, agent, run.states[0], int(run.frames[0]), run.direction, t + 1)
+    finally:
+        env.backend.close()
+    available = t - 1 - int(run.frames[0]) if run.direction == 1 else int(run.frames[0])
+    return {"run": str(run.root), "start_frame": int(run.frames[0]), "frames_tracked": rollout.frames_tracked,
+            "frames_available": available, "demonstration_frames": int(len(run.frames) - 1),
+            "causes": list(rollout.causes), "mean_reward": float(rollout.rewards.mean())}
+
+
+def dagger_labels(agent: PPOAgent, run: TrackRun, problem: TrackProblem, cfg: RunConfig,
+                  dagger: DAggerConfig) -> tuple[PolicyRollout, Labels]:
+    """One DAgger collection on one run: the policy's rollout from the run's start, its states
+    labelled by ``cfg.control`` searches of ``dagger.search_frames`` frames."""
+    env = eval_env(problem, cfg)
+    backend = make_backend(problem.scene, cfg.control.samples, cfg.sim)
+    try:
+        rollout = rollout_policy(env, agent, run.states[0], int(run.frames[0]), run.direction, dagger.max_steps)
+        sim = make_simulator(backend, problem.scene, problem.reference, cfg.task, cfg.control, cfg.sim.substeps)
+        labels = label_states(SamplingTracker(sim, cfg.control), env, rollout, cfg.rl.gamma, dagger)
+    finally:
+        env.backend.close()
+        backend.close()
+    return rollout, labels
 
 
 def summary(demos: list[Demonstration], replays: list[dict[str, Any]], report: BCReport, cfg: RunConfig,

@@ -195,3 +195,35 @@ class BCConfig:
     def cpu(cls) -> BCConfig:
         """The same: cloning a few hundred pairs takes seconds on 2 cores."""
         return cls()
+
+
+@dataclass(frozen=True)
+class DAggerConfig:
+    """One DAgger round (:mod:`repho.rl.dagger`): the cloned policy is rolled out, the states it
+    visits are labelled by a short sampling-tracker search from each, and the policy is cloned
+    again on the demonstrations plus those pairs (Ross et al., AISTATS 2011)."""
+
+    max_steps: int = 300
+    """Control steps of the policy's rollout at most (it also stops at an S.6 failure or the end)."""
+    label_every: int = 1
+    """Label every this-many visited states (1: all)."""
+    search_frames: int = 3
+    """Frames the labelling search tracks from a visited state (its first PD target is the label;
+    the rest only makes the search look past one step). 3 = one window of the default tracker."""
+    seed: int = 0
+    """Seed of the labelling searches (search k uses seed + k)."""
+
+    def __post_init__(self) -> None:
+        if self.max_steps < 1 or self.label_every < 1 or self.search_frames < 1:
+            raise RephoError("config: dagger: max_steps, label_every and search_frames must be >= 1")
+
+    @classmethod
+    def paper(cls) -> DAggerConfig:
+        """The defaults (the paper has no DAgger: its pi_pre comes pre-trained)."""
+        return cls()
+
+    @classmethod
+    def cpu(cls) -> DAggerConfig:
+        """The same: a label costs one window of the search (~7,000 candidate control steps with
+        the cpu tracker, ~2-3 s on 2 cores)."""
+        return cls()
