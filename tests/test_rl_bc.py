@@ -17,7 +17,7 @@ from repho.data.example import generate_example
 from repho.presets import resolve
 from repho.rl.bc import clone_demonstrations, demonstration_returns, discounted_returns, split_pairs
 from repho.rl.config import BCConfig
-from repho.rl.demonstrations import actions_for_targets, next_reference_hinges, replay_demonstration
+from repho.rl.demonstrations import actions_for_targets, reached_hinges, replay_demonstration
 from repho.rl.ppo import PPOAgent
 from repho.sim.factory import make_backend
 from repho.task.config import ActionConfig
@@ -61,7 +61,7 @@ def _demo():
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, task)
     try:
         frames = np.arange(FRAMES)
-        fit = actions_for_targets(targets, next_reference_hinges(env, frames, 1), task.action, env.action_dim)
+        fit = actions_for_targets(targets, reached_hinges(env, frames[1:], 1), task.action, env.action_dim)
         demo = replay_demonstration(env, start, frames, 1, fit.actions)
     finally:
         env.backend.close()

@@ -17,7 +17,7 @@ from repho.presets import resolve
 from repho.rl.bc import behaviour_clone
 from repho.rl.config import BCConfig, DAggerConfig
 from repho.rl.dagger import label_states, rollout_policy
-from repho.rl.demonstrations import next_reference_hinges
+from repho.rl.demonstrations import reached_hinges
 from repho.rl.ppo import PPOAgent
 from repho.sim.factory import make_backend
 from repho.task.actions import pd_targets
@@ -53,7 +53,7 @@ def test_a_dagger_round_adds_labelled_pairs():
         k = 2
         want = result_of(tracker.run(new_search(rollout.states[k], k, FRAMES - 1, 1, dagger.seed + k),
                                      max_frames=3)).targets[0]
-        nxt = next_reference_hinges(env, np.array([k, k + 1]), 1)
+        nxt = reached_hinges(env, np.array([k + 1]), 1)
         got = pd_targets(torch.as_tensor(labels.actions[1:2]), nxt, cfg.task.action)
         np.testing.assert_array_equal(got[0].numpy(), want)
         # the aggregate grows by the labels, and cloning runs on it

@@ -15,7 +15,7 @@ from repho.assets.scene import build_scene
 from repho.control.result import replay_controls
 from repho.data.example import generate_example
 from repho.presets import resolve
-from repho.rl.demonstrations import actions_for_targets, next_reference_hinges, replay_demonstration
+from repho.rl.demonstrations import actions_for_targets, reached_hinges, replay_demonstration
 from repho.sim.factory import make_backend
 from repho.task.actions import pd_targets
 from repho.task.config import ActionConfig
@@ -89,7 +89,7 @@ def _replay(mode: str, scale: float, fingers: str = "policy"):
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, task)
     try:
         frames = np.arange(FRAMES)
-        fit = actions_for_targets(targets, next_reference_hinges(env, frames, 1), task.action, env.action_dim)
+        fit = actions_for_targets(targets, reached_hinges(env, frames[1:], 1), task.action, env.action_dim)
         demo = replay_demonstration(env, states[0], frames, 1, fit.actions)
         # the observations are those the env gives stepping the actions (what a policy sees)
         first = env.reset(np.array([0]), frames[:1], states[:1], 1)
@@ -121,7 +121,7 @@ def test_a_policys_float32_actions_drift_from_the_states():
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, cfg.task)
     try:
         frames = np.arange(FRAMES)
-        fit = actions_for_targets(targets, next_reference_hinges(env, frames, 1), cfg.task.action, env.action_dim)
+        fit = actions_for_targets(targets, reached_hinges(env, frames[1:], 1), cfg.task.action, env.action_dim)
         env.reset(np.array([0]), frames[:1], states[:1], 1)
         out = env.step(torch.as_tensor(fit.actions[:1]).float())
     finally:

@@ -37,7 +37,7 @@ from repho.rl.bc import BCReport, behaviour_clone, demonstration_returns
 from repho.rl.checkpoint import save_checkpoint
 from repho.rl.config import BCConfig, DAggerConfig
 from repho.rl.dagger import Labels, PolicyRollout, label_states, rollout_policy
-from repho.rl.demonstrations import Demonstration, actions_for_targets, next_reference_hinges, replay_demonstration
+from repho.rl.demonstrations import Demonstration, actions_for_targets, reached_hinges, replay_demonstration
 from repho.rl.ppo import PPOAgent
 from repho.sim.factory import make_backend
 from repho.task.env import TrackingEnv
@@ -126,7 +126,7 @@ def demonstration_of(run: TrackRun, problem: TrackProblem, cfg: RunConfig) -> tu
     """The run replayed through the env of ``cfg`` (its task, action mode), and what the replay gave."""
     env = eval_env(problem, cfg)
     try:
-        fit = actions_for_targets(run.targets, next_reference_hinges(env, run.frames, run.direction), cfg.task.action,
+        fit = actions_for_targets(run.targets, reached_hinges(env, run.frames[1:], run.direction), cfg.task.action,
                                   env.action_dim)
         demo = replay_demonstration(env, run.states[0], run.frames, run.direction, fit.actions)
     finally:

@@ -20,7 +20,7 @@ import torch
 from repho.control.search import SamplingTracker, new_search, result_of
 from repho.rl.bc import discounted_returns
 from repho.rl.config import DAggerConfig
-from repho.rl.demonstrations import actions_for_targets, next_reference_hinges
+from repho.rl.demonstrations import actions_for_targets, reached_hinges
 from repho.rl.ppo import PPOAgent
 
 
@@ -117,9 +117,7 @@ def label_states(tracker: SamplingTracker, env, rollout: PolicyRollout, gamma: f
     if idx.size == 0:
         empty = np.zeros((0, env.action_dim))
         return Labels(idx, rollout.obs[:0], empty, returns[:0], tried, 0, time.perf_counter() - started)
-    frames = rollout.frames[idx]
-    pairs = np.stack([frames, frames + rollout.direction], axis=1)  # each labelled step: (state frame, next)
-    nxt = torch.cat([next_reference_hinges(env, p, rollout.direction) for p in pairs])
+    nxt = reached_hinges(env, rollout.frames[idx] + rollout.direction, rollout.direction)
     fit = actions_for_targets(np.stack(targets), nxt, env.cfg.action, env.action_dim)
     return Labels(idx, rollout.obs[idx], fit.actions, returns[idx], tried, int(fit.clipped.any(axis=1).sum()),
                   time.perf_counter() - started)

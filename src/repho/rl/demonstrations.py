@@ -51,8 +51,8 @@ def actions_for_targets(targets: np.ndarray, next_hinges: torch.Tensor, cfg: Act
 
     Args:
         targets: (n, 153) float64 wanted PD targets.
-        next_hinges: (n, 153) reference hinge angles of the frame each step reaches (the env's
-            ``reference.hinge_at(frame + direction, direction)``; float32 as the env keeps them).
+        next_hinges: (n, 153) reference hinge angles of the frame each step reaches
+            (:func:`reached_hinges`; float32 as the env keeps them).
         cfg: the env's action mapping.
         action_dim: 153, or 63 (the 90 finger targets are then the reference's; a wanted finger
             target that differs is not reproduced, ``exact`` says so).
@@ -115,9 +115,10 @@ class Demonstration:
         return int(self.actions.shape[0])
 
 
-def next_reference_hinges(env, frames: np.ndarray, direction: int) -> torch.Tensor:
-    """(n - 1, 153) reference hinges the env's steps from ``frames[:-1]`` reach (``frames[1:]``)."""
-    f = torch.as_tensor(np.asarray(frames[1:], dtype=np.int64), device=env.device)
+def reached_hinges(env, reached: np.ndarray, direction: int) -> torch.Tensor:
+    """(n, 153) reference hinges at the frames ``reached (n,)`` that steps reach (the env's relative
+    targets are these plus scale x action); a trajectory's steps from ``frames[:-1]`` reach ``frames[1:]``."""
+    f = torch.as_tensor(np.asarray(reached, dtype=np.int64), device=env.device)
     d = torch.full_like(f, int(direction))
     return env.reference.hinge_at(f, d).reshape(len(f), -1).cpu()
 
