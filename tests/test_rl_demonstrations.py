@@ -64,43 +64,46 @@ def test_actions_reproduce_their_targets():
     assert not actions_for_targets(targets, ref, rel, 63).exact.any()
 
 
-@functools.lru_cache(maxsize=1)
-def _problem():
+@functools.lru_cache(maxsize=None)
+def _problem(direction: int = 1):
     """The example's first frames and PD targets = reference + random offsets, with the states a
-    plain backend replay of those targets gives (what a tracker's controls.npz holds)."""
+    plain backend replay of those targets gives (what a tracker's controls.npz holds); backward:
+    from the last frame along the time-reversed reference."""
     cfg = resolve("cpu")
     seq = generate_example().slice(0, FRAMES)
     scene = build_scene(seq, cfg.scene)
     ref = build_reference(seq, scene, cfg.task)
+    frames = np.arange(FRAMES) if direction == 1 else np.arange(FRAMES)[::-1].copy()
+    d = 0 if direction == 1 else 1
     rng = np.random.default_rng(0)
-    targets = ref.hinge[0, 1:].reshape(FRAMES - 1, -1).double().numpy() + rng.normal(0, 0.05, (FRAMES - 1, 153))
-    start = ref.kinematic_states(np.array([0]), 1)[0]
+    targets = ref.hinge[d, frames[1:]].reshape(FRAMES - 1, -1).double().numpy() + rng.normal(0, 0.05, (FRAMES - 1, 153))
+    start = ref.kinematic_states(frames[:1], direction)[0]
     backend = make_backend(scene, 1, cfg.sim)
     try:
         states = replay_controls(backend, start, targets)
     finally:
         backend.close()
-    return cfg, scene, ref, targets, states
+    return cfg, scene, ref, targets, states, frames
 
 
-def _replay(mode: str, scale: float, fingers: str = "policy"):
-    cfg, scene, ref, targets, states = _problem()
+def _replay(mode: str, scale: float, fingers: str = "policy", direction: int = 1):
+    cfg, scene, ref, targets, states, frames = _problem(direction)
     task = dataclasses.replace(cfg.task, action=ActionConfig(mode=mode, scale=scale, fingers=fingers))
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, task)
     try:
-        frames = np.arange(FRAMES)
-        fit = actions_for_targets(targets, reached_hinges(env, frames[1:], 1), task.action, env.action_dim)
-        demo = replay_demonstration(env, states[0], frames, 1, fit.actions)
+        fit = actions_for_targets(targets, reached_hinges(env, frames[1:], direction), task.action, env.action_dim)
+        demo = replay_demonstration(env, states[0], frames, direction, fit.actions)
         # the observations are those the env gives stepping the actions (what a policy sees)
-        first = env.reset(np.array([0]), frames[:1], states[:1], 1)
+        first = env.reset(np.array([0]), frames[:1], states[:1], direction)
         out = env.step(torch.as_tensor(fit.actions[:1]))
     finally:
         env.backend.close()
     return fit, demo, states, first, out
 
 
-def test_relative_replay_reproduces_the_states_bit_exactly():
-    fit, demo, states, first, out = _replay("relative", 0.25)
+@pytest.mark.parametrize("direction", [1, -1])
+def test_relative_replay_reproduces_the_states_bit_exactly(direction):
+    fit, demo, states, first, out = _replay("relative", 0.25, direction=direction)
     assert fit.exact.all() and demo.num_pairs == FRAMES - 1
     np.testing.assert_array_equal(demo.states, states)
     np.testing.assert_array_equal(demo.obs[0], first[0].numpy())
@@ -117,10 +120,9 @@ def test_absolute_replay_is_within_float64_rounding():
 
 def test_a_policys_float32_actions_drift_from_the_states():
     # why the demonstrations keep float64 actions: float32 targets are ~1e-7 rad off
-    cfg, scene, ref, targets, states = _problem()
+    cfg, scene, ref, targets, states, frames = _problem()
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, cfg.task)
     try:
-        frames = np.arange(FRAMES)
         fit = actions_for_targets(targets, reached_hinges(env, frames[1:], 1), cfg.task.action, env.action_dim)
         env.reset(np.array([0]), frames[:1], states[:1], 1)
         out = env.step(torch.as_tensor(fit.actions[:1]).float())
@@ -130,7 +132,7 @@ def test_a_policys_float32_actions_drift_from_the_states():
 
 
 def test_replay_refuses_mismatched_inputs():
-    cfg, scene, ref, targets, states = _problem()
+    cfg, scene, ref, targets, states, frames = _problem()
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, cfg.task)
     try:
         with pytest.raises(ValueError):
