@@ -101,7 +101,7 @@ def test_returns_bootstrap_the_demonstrations_end():
 
     rewards = np.array([0.9, 0.8, 0.5, 0.4])
     demo = Demonstration(np.zeros((4, 2), np.float32), np.zeros((4, 3)), rewards, np.arange(5), np.zeros((5, 1)), 1,
-                         np.zeros(4, dtype=bool))
+                         np.zeros(4, dtype=bool), np.zeros(4, dtype=bool))
     g = demonstration_returns(demo, 0.99, 2)
     tail = 0.45 / 0.01  # the tracker's last state is alive: bootstrapped like a truncation
     assert g[-1] == pytest.approx(0.4 + 0.99 * tail) and g[0] == pytest.approx(0.9 + 0.99 * g[1])

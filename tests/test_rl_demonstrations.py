@@ -131,6 +131,30 @@ def test_a_policys_float32_actions_drift_from_the_states():
     assert np.abs(out.info["state"][0] - states[1]).max() > 0.0
 
 
+def test_a_clipped_step_is_resynced_onto_the_tracked_state():
+    # a target 2 rad off the reference is beyond the cpu preset's 0.25 x 5 = 1.25 rad: the env clips it
+    cfg, scene, ref, targets, _, frames = _problem()
+    far = targets.copy()
+    far[4, 7] = ref.hinge[0, 5].reshape(-1)[7].item() + 2.0
+    backend = make_backend(scene, 1, cfg.sim)
+    try:
+        tracked = replay_controls(backend, ref.kinematic_states(np.array([0]), 1)[0], far)
+    finally:
+        backend.close()
+    env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, cfg.task)
+    try:
+        fit = actions_for_targets(far, reached_hinges(env, frames[1:], 1), cfg.task.action, env.action_dim)
+        assert fit.clipped.sum() == 1 and fit.clipped[4, 7]
+        applied = np.clip(fit.actions, -cfg.task.action.clip, cfg.task.action.clip)
+        demo = replay_demonstration(env, tracked[0], frames, 1, applied, tracked)
+        reset_obs = env.reset(np.array([0]), frames[5:6], tracked[5:6], 1)
+    finally:
+        env.backend.close()
+    assert list(np.flatnonzero(demo.resynced)) == [4]
+    np.testing.assert_array_equal(demo.states, tracked)  # back on the tracked states, exactly, after it
+    np.testing.assert_array_equal(demo.obs[5], reset_obs[0].numpy())
+
+
 def test_replay_refuses_mismatched_inputs():
     cfg, scene, ref, targets, states, frames = _problem()
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, cfg.task)

@@ -43,7 +43,7 @@ def test_writes_a_policy_and_its_report(runs):
     assert rep["pairs"] == FRAMES - 1 and rep["pairs_train"] + rep["pairs_held_out"] == FRAMES - 1
     (replay,) = rep["replays"]
     assert replay["bit_exact"] and replay["max_state_deviation"] == 0.0 and replay["exact_steps"] == FRAMES - 1
-    assert replay["terminated_steps"] == 0 and rep["clipped_share"] == 0.0
+    assert replay["terminated_steps"] == 0 and replay["resynced_steps"] == 0 and rep["clipped_share"] == 0.0
     assert rep["held_out_action_rmse_before"] > 0 and len(rep["held_out_curve"]) == 30
     with np.load(track / "controls.npz") as c:  # the search did move off the reference
         assert np.abs(c["targets"]).max() > 0

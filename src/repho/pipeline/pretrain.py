@@ -128,7 +128,9 @@ def demonstration_of(run: TrackRun, problem: TrackProblem, cfg: RunConfig) -> tu
     try:
         fit = actions_for_targets(run.targets, reached_hinges(env, run.frames[1:], run.direction), cfg.task.action,
                                   env.action_dim)
-        demo = replay_demonstration(env, run.states[0], run.frames, run.direction, fit.actions)
+        clip = cfg.task.action.clip  # a clipped label is the action the env applies
+        demo = replay_demonstration(env, run.states[0], run.frames, run.direction, np.clip(fit.actions, -clip, clip),
+                                    run.states)
     finally:
         env.backend.close()
     deviation = float(np.abs(demo.states - run.states).max())
@@ -137,12 +139,13 @@ def demonstration_of(run: TrackRun, problem: TrackProblem, cfg: RunConfig) -> tu
         "direction": "forward" if run.direction == 1 else "backward",
         "frames": [int(run.frames[0]), int(run.frames[-1])],
         "pairs": demo.num_pairs,
-        "bit_exact": deviation == 0.0,
+        "bit_exact": deviation == 0.0 and not demo.resynced.any(),
         "max_state_deviation": deviation,
         "exact_steps": int(fit.exact.sum()),
         "max_target_error_rad": fit.max_error,
         "clipped_entries": int(fit.clipped.sum()),
         "clipped_steps": int(fit.clipped.any(axis=1).sum()),
+        "resynced_steps": int(demo.resynced.sum()),
         "terminated_steps": int(demo.terminated.sum()),
         "mean_reward": float(demo.rewards.mean()),
     }

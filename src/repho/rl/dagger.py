@@ -85,7 +85,7 @@ class Labels:
     obs: np.ndarray
     """(k, obs_dim) their observations."""
     actions: np.ndarray
-    """(k, A) float64 labelled actions."""
+    """(k, A) float64 labelled actions (clipped to the env's range)."""
     returns: np.ndarray
     """(k,) discounted returns of the rollout from those steps."""
     tried: int
@@ -119,5 +119,6 @@ def label_states(tracker: SamplingTracker, env, rollout: PolicyRollout, gamma: f
         return Labels(idx, rollout.obs[:0], empty, returns[:0], tried, 0, time.perf_counter() - started)
     nxt = reached_hinges(env, rollout.frames[idx] + rollout.direction, rollout.direction)
     fit = actions_for_targets(np.stack(targets), nxt, env.cfg.action, env.action_dim)
-    return Labels(idx, rollout.obs[idx], fit.actions, returns[idx], tried, int(fit.clipped.any(axis=1).sum()),
+    clip = env.cfg.action.clip  # a clipped label is the action the env applies
+    return Labels(idx, rollout.obs[idx], np.clip(fit.actions, -clip, clip), returns[idx], tried, int(fit.clipped.any(axis=1).sum()),
                   time.perf_counter() - started)

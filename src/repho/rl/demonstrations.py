@@ -14,7 +14,9 @@ a policy outputs) misses its target by up to half a float32 ulp.
 
 The observation of a pair is the one the env gives on arriving at the state (what a policy acting
 in closed loop sees), not that of a reset at it: a reset skips the contact solve, so its
-observation reads zero hand forces.
+observation reads zero hand forces. Given the tracked states, the replay is put back on them
+where it left them by more than :data:`RESYNC_TOLERANCE` (after a clipped action): the env is
+reset to the tracked state, and that one pair has the reset observation.
 """
 
 from __future__ import annotations
@@ -29,6 +31,11 @@ from repho.task.config import ActionConfig
 
 NUDGE_ULPS = 4
 """Float64 ulps an action is moved each way to find one whose target equals the wanted one."""
+
+RESYNC_TOLERANCE = 1e-6
+"""Largest |replayed - tracked| state entry a replay carries on from; beyond it the env is reset to
+the tracked state. Scale-pi rounding (one ulp per target) left 4e-11 after 39 steps; a clipped
+action leaves far more."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,6 +115,9 @@ class Demonstration:
     """+1 forward, -1 backward."""
     terminated: np.ndarray
     """(n - 1,) bool, the env's S.6 rules (or non-finite physics) ended the episode at that step."""
+    resynced: np.ndarray
+    """(n - 1,) bool, the step left the tracked state (beyond :data:`RESYNC_TOLERANCE`) and the env
+    was reset to it; the next pair's observation is a reset observation."""
 
     @property
     def num_pairs(self) -> int:
@@ -123,10 +133,12 @@ def reached_hinges(env, reached: np.ndarray, direction: int) -> torch.Tensor:
     return env.reference.hinge_at(f, d).reshape(len(f), -1).cpu()
 
 
-def replay_demonstration(env, start_state: np.ndarray, frames: np.ndarray, direction: int,
-                         actions: np.ndarray) -> Demonstration:
+def replay_demonstration(env, start_state: np.ndarray, frames: np.ndarray, direction: int, actions: np.ndarray,
+                         tracked: np.ndarray | None = None) -> Demonstration:
     """Step env 0 of a 1-env :class:`repho.task.env.TrackingEnv` with ``actions (n - 1, A)`` from
-    ``start_state (S,)`` at ``frames[0]``; the env keeps stepping after a termination (no reset)."""
+    ``start_state (S,)`` at ``frames[0]``; the env keeps stepping after a termination (no reset).
+    With ``tracked (n, S)`` states, a step that leaves its tracked state by more than
+    :data:`RESYNC_TOLERANCE` is followed by a reset to it."""
     if env.num_envs != 1:
         raise ValueError(f"replay_demonstration needs a 1-env env, got {env.num_envs}")
     frames = np.asarray(frames, dtype=np.int64)
@@ -135,9 +147,12 @@ def replay_demonstration(env, start_state: np.ndarray, frames: np.ndarray, direc
         raise ValueError(f"actions {actions.shape}: need ({n - 1}, {env.action_dim}) for {n} frames")
     if np.any(np.diff(frames) != direction):
         raise ValueError(f"frames must advance by the direction {direction} each step")
+    if tracked is not None and tracked.shape != (n, start_state.shape[0]):
+        raise ValueError(f"tracked states {tracked.shape}: need ({n}, {start_state.shape[0]})")
     obs = np.empty((n - 1, env.obs_dim), dtype=np.float32)
     rewards = np.empty(n - 1)
     terminated = np.zeros(n - 1, dtype=bool)
+    resynced = np.zeros(n - 1, dtype=bool)
     states = np.empty((n, start_state.shape[0]))
     current = env.reset(np.array([0]), frames[:1], np.asarray(start_state, dtype=np.float64)[None], direction)
     states[0] = env.backend.get_state(np.array([0]))[0]
@@ -151,4 +166,9 @@ def replay_demonstration(env, start_state: np.ndarray, frames: np.ndarray, direc
         states[k + 1] = out.info["state"][0]
         if int(out.info["frame"][0]) != frames[k + 1]:
             raise ValueError(f"step {k}: the env reached frame {int(out.info['frame'][0])}, expected {frames[k + 1]}")
-    return Demonstration(obs, np.asarray(actions, dtype=np.float64), rewards, frames, states, int(direction), terminated)
+        if tracked is not None and np.abs(states[k + 1] - tracked[k + 1]).max() > RESYNC_TOLERANCE:
+            resynced[k] = True
+            current = env.reset(np.array([0]), frames[k + 1 : k + 2], tracked[k + 1 : k + 2], direction)
+            states[k + 1] = env.backend.get_state(np.array([0]))[0]
+    return Demonstration(obs, np.asarray(actions, dtype=np.float64), rewards, frames, states, int(direction),
+                         terminated, resynced)
