@@ -276,7 +276,7 @@ def summary(demos: list[Demonstration], replays: list[dict[str, Any]], report: B
         "train_action_rmse_after": _number(report.train_action_rmse_after),
         "held_out_value_rmse_before": _number(report.value_rmse_before),
         "held_out_value_rmse_after": _number(report.value_rmse_after),
-        "clipped_share": float((np.abs(actions) > cfg.task.action.clip).mean()),
+        "clipped_share": sum(r["clipped_entries"] for r in replays) / float(actions.size),
         "beyond_bounds_share": float((np.abs(actions) > cfg.rl.bounds_soft_limit).mean()),
         "replays": replays,
         "bc_seconds": round(report.seconds, 2),
