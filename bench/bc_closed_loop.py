@@ -7,8 +7,12 @@
    frame 0 and runs to an S.6 failure or the clip's end (``TrackingEnv``, policy mean).
 3. The same measure for zero actions (relative mode: the reference angles as PD targets, the
    PD-replay baseline) and for the open-loop replay of the tracker's controls.
+4. ``--seeds N``: BC alone with N seeds (network init and held-out split), each measured so.
+5. ``--label-check K``: the seed-0 BC policy's first K visited states labelled as DAgger does, the
+   labels compared with the demonstrated actions at the same frames (RMS, radians).
 
-    python bench/bc_closed_loop.py --input ex.npz --out runs/bc --max-frames 60 --dagger-rounds 2
+    python bench/bc_closed_loop.py --input ex.npz --out runs/bc --max-frames 60 --dagger-rounds 2 \
+        --seeds 6 --label-check 12
 
 Writes ``bench_bc.json`` in ``--out`` and prints a table.
 """
@@ -57,6 +61,82 @@ def zero_action_frames(track: Path, preset: str) -> int:
     raise RuntimeError("never done")
 
 
+def seed_sweep(track: Path, preset: str, seeds: int) -> list[dict]:
+    """BC alone (no DAgger) with rl.seed = bc.seed = k, k < ``seeds``: closed-loop frames each."""
+    import dataclasses
+
+    from repho.pipeline.pretrain import _clone, closed_loop, demonstration_of, load_track_run, problem_of
+    from repho.presets import resolve
+    from repho.rl.bc import demonstration_returns
+    from repho.rl.config import BCConfig
+
+    cfg = resolve(preset)
+    run = load_track_run(track)
+    problem = problem_of(run, cfg)
+    demo, _ = demonstration_of(run, problem, cfg)
+    out = []
+    for seed in range(seeds):
+        c = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, seed=seed))
+        bc = dataclasses.replace(getattr(BCConfig, preset)(), seed=seed)
+        agent, report = _clone([demo.obs], [demo.actions], [demonstration_returns(demo, c.rl.gamma, bc.bootstrap_steps)],
+                               c, bc)
+        loop = closed_loop(agent, run, problem, c)
+        out.append({"seed": seed, "frames_tracked": loop["frames_tracked"], "causes": loop["causes"],
+                    "held_out_action_rmse_rad": report.action_rmse_after * cfg.task.action.scale})
+    return out
+
+
+def label_check(track: Path, preset: str, states: int) -> dict:
+    """RMS (rad) of DAgger label - demonstrated action and of policy - demonstrated action at the
+    first ``states`` states of the seed-0 BC policy's rollout, with their largest qpos deviation
+    from the demonstration's states (m or rad)."""
+    from repho.control.candidates import make_simulator
+    from repho.control.search import SamplingTracker
+    from repho.pipeline.pretrain import _clone, demonstration_of, eval_env, load_track_run, problem_of
+    from repho.presets import resolve
+    from repho.rl.bc import demonstration_returns
+    from repho.rl.config import BCConfig, DAggerConfig
+    from repho.rl.dagger import label_states, rollout_policy
+    from repho.sim.factory import make_backend
+
+    cfg = resolve(preset)
+    run = load_track_run(track)
+    problem = problem_of(run, cfg)
+    demo, _ = demonstration_of(run, problem, cfg)
+    bc = getattr(BCConfig, preset)()
+    agent, _ = _clone([demo.obs], [demo.actions], [demonstration_returns(demo, cfg.rl.gamma, bc.bootstrap_steps)],
+                      cfg, bc)
+    env = eval_env(problem, cfg)
+    backend = make_backend(problem.scene, cfg.control.samples, cfg.sim)
+    try:
+        roll = rollout_policy(env, agent, run.states[0], int(run.frames[0]), run.direction, states)
+        sim = make_simulator(backend, problem.scene, problem.reference, cfg.task, cfg.control, cfg.sim.substeps)
+        labels = label_states(SamplingTracker(sim, cfg.control), env, roll, cfg.rl.gamma, DAggerConfig(max_steps=states))
+    finally:
+        env.backend.close()
+        backend.close()
+    with torch.no_grad():
+        policy = agent.actor(agent.normalize(torch.as_tensor(roll.obs), update=False)).numpy()
+    scale = cfg.task.action.scale
+    qpos = problem.layout.qpos
+    steps = [int(k) for k in labels.index]
+    step = {int(f): i for i, f in enumerate(run.frames[:-1])}
+
+    def rms(a: np.ndarray) -> float:
+        return round(float(np.sqrt(np.mean(a ** 2)) * scale), 4)
+
+    return {
+        "frames": [int(roll.frames[k]) for k in steps],
+        "qpos_deviation": [round(float(np.abs(roll.states[k][qpos] - demo.states[step[int(roll.frames[k])]][qpos]).max()),
+                                 4) for k in steps],
+        "label_minus_demo_rad": [rms(labels.actions[i] - demo.actions[step[int(roll.frames[k])]])
+                                 for i, k in enumerate(steps)],
+        "policy_minus_demo_rad": [rms(policy[k] - demo.actions[step[int(roll.frames[k])]]) for k in steps],
+        "demo_action_rms_rad": [rms(demo.actions[step[int(roll.frames[k])]]) for k in steps],
+        "seconds_per_label": round(labels.seconds / max(labels.tried, 1), 2),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--input", type=Path, required=True)
@@ -66,6 +146,8 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--preset", default="cpu")
     parser.add_argument("--seed", type=int, default=0, help="tracker seed")
+    parser.add_argument("--seeds", type=int, default=0, help="BC-alone seed sweep of this many seeds")
+    parser.add_argument("--label-check", type=int, default=0, help="compare DAgger labels on this many states")
     args = parser.parse_args()
 
     from repho.cli.main import main as repho
@@ -93,7 +175,7 @@ def main() -> None:
                      last["frames_tracked"]))
     result = {
         "machine": f"{cpu_model()}, {os.cpu_count()} cores",
-        "input": str(args.input),
+        "input": args.input.name,
         "track": {"frames_tracked": info["frames_tracked"], "frames": info["frames"], "seconds": info["seconds"],
                   "stopped": info["stopped"], "wall_s_this_call": round(track_s, 1)},
         "zero_actions_frames": zero_action_frames(track, args.preset),
@@ -109,6 +191,10 @@ def main() -> None:
         "beyond_bounds_share": rep["beyond_bounds_share"],
         "pretrain_seconds": rep["seconds"],
     }
+    if args.seeds:
+        result["bc_seed_sweep"] = seed_sweep(track, args.preset, args.seeds)
+    if args.label_check:
+        result["label_check"] = label_check(track, args.preset, args.label_check)
     (args.out / "bench_bc.json").write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
 
