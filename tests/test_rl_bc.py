@@ -12,7 +12,6 @@ import pytest
 import torch
 
 from repho.assets.scene import build_scene
-from repho.control.result import replay_controls
 from repho.data.example import generate_example
 from repho.presets import resolve
 from repho.rl.bc import clone_demonstrations, demonstration_returns, discounted_returns, split_pairs
