@@ -25,21 +25,33 @@ def kinematic(input_path: Path, run_dir: Path, budget_s: float, init: Path | Non
     write_run_result(run_dir, seq, seq, None, None)
 
 
-PIPELINE_ENTRIES = {
-    "baseline": "repho.pipeline.train",
-    "recover": "repho.pipeline.recover",
+PIPELINE_ENTRIES: dict[str, str | dict[str, str]] = {
+    "baseline": {"ppo": "repho.pipeline.train", "sampling": "repho.pipeline.track"},
+    "recover": {"ppo": "repho.pipeline.recover", "sampling": "repho.pipeline.recover_search"},
     "track": "repho.pipeline.track",
     "recover_no_backward": "repho.pipeline.recover_search:run_no_backward",
     "recover_no_kin_update": "repho.pipeline.recover_search:run_no_kinematic_update",
     "recover_no_adaptive": "repho.pipeline.recover_search:run_no_adaptive_sampling",
 }
-"""Method -> module whose ``run_for_benchmark`` runs it (``repho train`` / ``repho recover``), or
-``module:function`` for another entry of the same signature. ``track`` is the sampling tracker's
-baseline (one forward search over the input, no buffers, no backward direction, no target
-updates); the ``recover_no_*`` methods are the ablations of the recovery on the sampling tracker."""
+"""Method -> the module whose ``run_for_benchmark`` runs it, or ``module:function`` for another
+entry of the same signature; a dict picks the entry by the preset's tracker
+(``search_recovery.tracker``). ``baseline`` is the tracker without the paper's mechanism: RSI-trained
+PPO (``repho train``), or on the sampling tracker one forward search over the input (``repho
+track``: no buffers, no backward direction, no target updates); ``recover`` is ``repho recover``
+on the same tracker; the ``recover_no_*`` methods are the ablations of the recovery on the
+sampling tracker."""
 
 METHODS = ("kinematic",) + tuple(PIPELINE_ENTRIES)
 """Method names in table order."""
+
+
+def _entry(name: str, spec: str) -> MethodFn:
+    module, _, attr = spec.partition(":")
+    try:
+        return getattr(importlib.import_module(module), attr or "run_for_benchmark")
+    except (ImportError, AttributeError):
+        raise RephoError(f"--methods: {name} needs {module}.{attr or 'run_for_benchmark'}, which this build of "
+                         "repho does not have yet") from None
 
 
 def method_fn(name: str) -> MethodFn:
@@ -48,13 +60,17 @@ def method_fn(name: str) -> MethodFn:
         return kinematic
     if name not in PIPELINE_ENTRIES:
         raise RephoError(f"--methods: unknown method {name!r}; choose from {', '.join(METHODS)}")
-    module, _, attr = PIPELINE_ENTRIES[name].partition(":")
-    try:
-        fn = getattr(importlib.import_module(module), attr or "run_for_benchmark")
-    except (ImportError, AttributeError):
-        raise RephoError(f"--methods: {name} needs {module}.run_for_benchmark, which this build of repho "
-                         "does not have yet") from None
-    return fn
+    spec = PIPELINE_ENTRIES[name]
+    if isinstance(spec, str):
+        return _entry(name, spec)
+    by_tracker = {tracker: _entry(name, entry) for tracker, entry in spec.items()}
+
+    def run(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+        from repho.presets import resolve
+
+        by_tracker[resolve(preset).search_recovery.tracker](input_path, run_dir, budget_s, init, preset)
+
+    return run
 
 
 def check_methods(names: list[str]) -> list[str]:

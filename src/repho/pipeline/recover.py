@@ -310,19 +310,11 @@ def _seed(seed: int) -> None:
 
 
 def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
-    """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): recover within ``budget_s``
-    on the preset's tracker (``search_recovery.tracker``: the cpu preset searches, the paper's
-    preset trains its policies)."""
+    """``repho benchmark`` / ``repho batch`` entry on PPO (pipeline/methods.py): recover within ``budget_s``."""
     from repho.data.loaders.registry import LoadOptions, load_sequence
     from repho.pipeline.recovery_problem import build_recovery_problem
     from repho.pipeline.run_folder import create, reopen
     from repho.presets import resolve
-
-    if resolve(preset).search_recovery.tracker == "sampling":
-        from repho.pipeline import recover_search
-
-        recover_search.run_for_benchmark(input_path, run_dir, budget_s, init, preset)
-        return
 
     run_dir = Path(run_dir)
     if (run_dir / "config.json").is_file() and (run_dir / "checkpoints" / "last.pt").is_file():

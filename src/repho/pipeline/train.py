@@ -139,22 +139,12 @@ EVAL_SHARE = 0.1
 
 
 def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
-    """The ``baseline`` benchmark method (docs/architecture.md), within ``budget_s``: the preset's
-    tracker without the paper's mechanism. On the sampling tracker (``search_recovery.tracker``,
-    the cpu preset) that is one forward search over the input (``repho track``); on PPO, RSI-trained
-    PPO (this module).
+    """The ``baseline`` benchmark method on PPO (docs/architecture.md): RSI-trained PPO, within ``budget_s``.
 
-    A finished folder is left alone; an unfinished PPO one with a checkpoint is resumed; one that
-    never reached its first checkpoint starts over.
+    A finished folder is left alone; an unfinished one with a checkpoint is resumed; one that never
+    reached its first checkpoint starts over.
     """
     from repho.pipeline.tracking_problem import build_problem
-
-    if resolve(preset).search_recovery.tracker == "sampling":
-        from repho.pipeline import track
-
-        if not (Path(run_dir) / RESULT_NPZ).is_file():
-            track.run_for_benchmark(input_path, run_dir, budget_s, init, preset)
-        return
 
     started = time.monotonic()
     run_dir = Path(run_dir)
