@@ -46,44 +46,39 @@ def register(app: typer.Typer) -> None:
                      "forward_only": forward_only}
         if tracker is not None and tracker not in TRACKERS:
             raise RephoError(f"--tracker: {tracker!r}: choose one of {', '.join(TRACKERS)}")
-        if resume and tracker == "sampling":
-            raise RephoError(f"{out}: --resume: not available with --tracker sampling yet; start the run again")
-        if (tracker or resolve(preset).search_recovery.tracker) == "sampling" and not resume:
-            if init is not None:
-                raise RephoError("--init: the sampling tracker learns no policy; use it with --tracker ppo")
-            cfg = resolve(preset, parse_overrides(overrides))
-            cfg = dataclasses.replace(cfg, recovery=cfg.recovery.replace(**ablations))
-            if epochs is not None:
-                cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery,
-                                                                                   max_epochs=epochs))
-            seq = load_sequence(input_path, None, LoadOptions()).sequence
-            folder = create(out, cfg, input_path)
-            budget = None if budget_minutes is None else 60.0 * budget_minutes
-            with _PhaseBar() as bar:
-                summary = recover_search(seq, folder, cfg, budget_s=budget, on_phase=bar.update,
-                                         render=not no_video)
-            _print_summary(folder.root, summary)
-            return
         if resume:
+            if tracker == "sampling":
+                raise RephoError(f"{out}: --resume: not available with --tracker sampling yet; start the run again")
             if no_adaptive or no_kin_update or forward_only or overrides:
                 raise RephoError(f"{out}: --resume: the run's stored config is used; drop the ablation flags and --set")
             folder, cfg = reopen(out)
             if epochs is not None:
                 cfg = set_max_epochs(folder, cfg, epochs)
+            sampling = False
         else:
-            if init is not None:
-                initial_policy(init)  # a broken or refused --init fails before anything is built or written
             cfg = resolve(preset, parse_overrides(overrides))
             cfg = dataclasses.replace(cfg, recovery=cfg.recovery.replace(**ablations))
-            if epochs is not None:
+            sampling = (tracker or cfg.search_recovery.tracker) == "sampling"
+            if sampling and init is not None:
+                raise RephoError("--init: the sampling tracker learns no policy; use it with --tracker ppo")
+            if init is not None:
+                initial_policy(init)  # a broken or refused --init fails before anything is built or written
+            if epochs is not None and sampling:
+                cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery,
+                                                                                   max_epochs=epochs))
+            elif epochs is not None:
                 cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=epochs))
             folder = create(out, cfg, input_path)
         seq = load_sequence(input_path, None, LoadOptions()).sequence
-        problem = build_recovery_problem(seq, cfg)
         budget = None if budget_minutes is None else 60.0 * budget_minutes
-        with _Bar(cfg.rl.max_epochs) as bar:
-            summary = recover(problem, folder, cfg, resume=resume, init=init, budget_s=budget,
-                              on_progress=bar.update, render=not no_video)
+        if sampling:
+            with _PhaseBar() as bar:
+                summary = recover_search(seq, folder, cfg, budget_s=budget, on_phase=bar.update,
+                                         render=not no_video)
+        else:
+            with _Bar(cfg.rl.max_epochs) as bar:
+                summary = recover(build_recovery_problem(seq, cfg), folder, cfg, resume=resume, init=init,
+                                  budget_s=budget, on_progress=bar.update, render=not no_video)
         _print_summary(folder.root, summary)
 
     @app.command("demo")

@@ -132,8 +132,6 @@ class SearchTracker:
         """Per direction and frame, the version at which its target last changed (0: the input)."""
         self.cache = RolloutCache()
         self.stats = SearchRolloutStats()
-        self.last_stopped = ""
-        """Why the last search stopped (its message when it gave up)."""
         self.on_progress: Callable[[Progress], None] | None = None
         """Called after every window of every search (a progress bar)."""
 
@@ -164,7 +162,6 @@ class SearchTracker:
         if max_steps > 0:
             self.search.run(search, budget_s=budget_s, on_progress=self.on_progress)
         res = result_of(search)
-        self.last_stopped = search.stopped
         self.stats.rollouts += 1
         self.stats.frames += max(len(res.frames) - before[0], 0)
         self.stats.control_steps += search.control_steps - before[1]
