@@ -9,6 +9,7 @@ import os
 
 import numpy as np
 import pytest
+from policy_checks import assert_same_policy
 from task_kinematic_backend import standing_sequence
 
 from repho.data.sequence import load
@@ -84,8 +85,6 @@ def test_one_full_checkpoint_and_small_policy_snapshots(run):
 
 
 def test_recover_and_train_init_from_a_snapshot(run, tmp_path):
-    import torch
-
     from repho.data.sequence import save
     from repho.pipeline.tracking_problem import build_problem
     from repho.pipeline.train import train
@@ -102,10 +101,7 @@ def test_recover_and_train_init_from_a_snapshot(run, tmp_path):
     train(build_problem(seq_path, None, zero), tr, zero, init=snapshot)
     started = load_checkpoint(rec.last_checkpoint, restore_rng=False)["agents"]
     trained = load_checkpoint(tr.last_checkpoint, restore_rng=False)["agents"]
-    for policy in (started["forward"], started["backward"], trained["policy"]):
-        for part in ("actor", "critic", "normalizer"):
-            for key, value in expected[part].items():
-                torch.testing.assert_close(policy[part][key], value, rtol=0, atol=0)
+    assert_same_policy(expected, (started["forward"], started["backward"], trained["policy"]))
 
 
 def test_resume_from_last_pt_matches_the_uninterrupted_run(tmp_path):

@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-import torch
+from policy_checks import assert_same_policy
 
 from repho.cli.main import main
 from repho.data.example import generate_example
@@ -82,10 +82,7 @@ def test_train_and_recover_start_from_it(runs, tmp_path):
     recover(build_recovery_problem(load(seq), zero), rec, zero, init=ckpt, render=False)
     started = load_checkpoint(rec.last_checkpoint, restore_rng=False)["agents"]
     trained = load_checkpoint(tr.last_checkpoint, restore_rng=False)["agents"]
-    for policy in (trained["policy"], started["forward"], started["backward"]):
-        for part in ("actor", "critic", "normalizer"):
-            for key, value in expected[part].items():
-                torch.testing.assert_close(policy[part][key], value, rtol=0, atol=0)
+    assert_same_policy(expected, (trained["policy"], started["forward"], started["backward"]))
 
 
 def _error(capsys, args) -> str:
