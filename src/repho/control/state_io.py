@@ -1,10 +1,15 @@
 """A :class:`repho.control.search.SearchState` as one ``.npz`` of plain arrays (no pickle), so a
-search saved at a window boundary continues to the same result after Ctrl-C or kill -9."""
+search saved at a window boundary continues to the same result after Ctrl-C or kill -9.
+
+:func:`search_state_arrays` / :func:`search_state_from_arrays` are the array form alone, for files
+that hold several searches (the sampling recovery's checkpoint keeps its rollout cache so).
+"""
 
 from __future__ import annotations
 
 import json
 import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -19,12 +24,19 @@ SCHEMA = "repho.search_state/1"
 _NODE_STEP_FIELDS = ("targets", "states", "hand_contact", "step_cost")
 
 
-def save_search_state(state: SearchState, path: Path) -> Path:
-    """Write ``state`` atomically to ``path``."""
+def search_state_arrays(state: SearchState) -> dict[str, np.ndarray]:
+    """``state`` as named plain arrays (its scalars as JSON text in ``meta``)."""
     nodes = state.nodes
     steps = np.array([n.targets.shape[0] for n in nodes], dtype=np.int64)
     s_dim = state.start_state.shape[0]
-    arrays = {
+    meta = {
+        "schema": SCHEMA, "direction": state.direction, "start_frame": state.start_frame,
+        "end_frame": state.end_frame, "seed": state.seed, "backtracks": state.backtracks, "stopped": state.stopped,
+        "control_steps": state.control_steps, "physics_steps": state.physics_steps, "seconds": state.seconds,
+        "windows": state.windows, "failed_by": list(state.failed_by),
+    }
+    return {
+        "meta": np.array(json.dumps(meta)),
         "node_parent": np.array([n.parent for n in nodes], dtype=np.int64),
         "node_frame": np.array([n.frame for n in nodes], dtype=np.int64),
         "node_steps": steps,
@@ -42,15 +54,13 @@ def save_search_state(state: SearchState, path: Path) -> Path:
         "visit_count": np.array([state.visits[f] for f in sorted(state.visits)], dtype=np.int64),
         "start_state": state.start_state,
     }
-    meta = {
-        "schema": SCHEMA, "direction": state.direction, "start_frame": state.start_frame,
-        "end_frame": state.end_frame, "seed": state.seed, "backtracks": state.backtracks, "stopped": state.stopped,
-        "control_steps": state.control_steps, "physics_steps": state.physics_steps, "seconds": state.seconds,
-        "windows": state.windows, "failed_by": list(state.failed_by),
-    }
+
+
+def save_search_state(state: SearchState, path: Path) -> Path:
+    """Write ``state`` atomically to ``path``."""
     with atomic_path(path) as tmp:
         with open(tmp, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+            np.savez(fh, **search_state_arrays(state))
     return Path(path)
 
 
@@ -59,13 +69,29 @@ def load_search_state(path: Path) -> SearchState:
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-        meta = json.loads(str(data.pop("meta")))
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
         raise input_error(path, None, f"unreadable search state ({exc})") from None
+    return search_state_from_arrays(data, path)
+
+
+def search_state_from_arrays(data: Mapping[str, np.ndarray], where: str | Path) -> SearchState:
+    """Inverse of :func:`search_state_arrays`; a missing or malformed entry raises RephoError
+    naming ``where`` (the file)."""
+    try:
+        meta = json.loads(str(data["meta"]))
+    except (KeyError, ValueError) as exc:
+        raise input_error(where, "meta", f"unreadable search state ({exc})") from None
     if meta.get("schema") != SCHEMA:
-        raise input_error(path, "schema", f"expected {SCHEMA!r}, got {meta.get('schema')!r}")
+        raise input_error(where, "schema", f"expected {SCHEMA!r}, got {meta.get('schema')!r}")
     if "failed_by" not in meta:
-        raise input_error(path, "failed_by", "missing (a search state of an older repho: start the run again)")
+        raise input_error(where, "failed_by", "missing (a search state of an older repho: start the run again)")
+    try:
+        return _search_state(data, meta)
+    except (KeyError, IndexError, ValueError) as exc:
+        raise input_error(where, None, f"unreadable search state ({exc!r})") from None
+
+
+def _search_state(data: Mapping[str, np.ndarray], meta: dict) -> SearchState:
     cuts = np.concatenate([[0], np.cumsum(data["node_steps"])])
     nodes = []
     for i in range(len(data["node_parent"])):
