@@ -238,6 +238,23 @@ class Reference:
         self.object_linvel[d, f] = t32(targets.object_linvel) * (1.0 if src == direction else -1.0)
         self.distance[d, f] = self._distance(self.body_pos[d, f], self.object_pos[d, f], self.object_rot[d, f])
 
+    def target_rows(self, direction: int, frames: np.ndarray) -> np.ndarray:
+        """(n, F) float32: every per-frame target field of ``frames`` in ``direction``, packed as
+        stored (a checkpoint keeps the targets a B_track update wrote this way, bit for bit)."""
+        _check_direction(direction)
+        f = torch.as_tensor(np.asarray(frames, dtype=np.int64), device=self.device)
+        return self._packed[int(direction_index(direction)), f].cpu().numpy().copy()
+
+    def restore_target_rows(self, direction: int, frames: np.ndarray, rows: np.ndarray) -> None:
+        """Inverse of :meth:`target_rows`: write ``rows (n, F)`` back at ``frames``."""
+        _check_direction(direction)
+        rows = torch.as_tensor(np.asarray(rows), dtype=self._packed.dtype, device=self.device)
+        if rows.shape != (len(frames), self._packed.shape[2]):
+            raise RephoError(f"reference: target rows: shape {tuple(rows.shape)}, expected "
+                             f"({len(frames)}, {self._packed.shape[2]})")
+        f = torch.as_tensor(np.asarray(frames, dtype=np.int64), device=self.device)
+        self._packed[int(direction_index(direction)), f] = rows
+
     def set_contact_points(self, direction: int, table: np.ndarray) -> None:
         """Set the (T, 32) contact-point table of ``direction`` (-1 = none; Eq. 10 uses it)."""
         _check_direction(direction)
