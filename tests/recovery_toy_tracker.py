@@ -3,7 +3,8 @@ is clean and gives up at the first noisy one.
 
 States are ``[frame, direction, 0, 0]``; each direction has its own target, noisy at the frames
 given. ``set_tracking_target`` makes the frames it writes clean (they now hold states some rollout
-really reached), which is what the tracking-target update of Alg. 3 is for.
+really reached), which is what the tracking-target update of Alg. 3 is for. Its state for a
+checkpoint (``state_arrays``) is which frames are clean.
 """
 
 from __future__ import annotations
@@ -59,6 +60,12 @@ class ToyTracker:
         out = np.array(states, dtype=np.float64, copy=True)
         out[:, 1] *= -1.0
         return out
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        return {"clean/forward": self.clean[1].copy(), "clean/backward": self.clean[-1].copy()}
+
+    def load_state_arrays(self, arrays, where) -> None:
+        self.clean = {1: np.array(arrays["clean/forward"]), -1: np.array(arrays["clean/backward"])}
 
 
 def kinematic_states(num_frames: int) -> dict[int, np.ndarray]:

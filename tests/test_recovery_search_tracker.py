@@ -62,3 +62,24 @@ def test_a_target_change_invalidates_only_searches_that_read_it():
     tracker.set_tracking_target(1, np.array([8]), near, 1)
     rerun = tracker.rollout(0, _start(tracker), 1, 3)
     assert rerun is not run and tracker.stats.rollouts == 2
+
+
+def test_its_state_arrays_restore_targets_versions_and_the_still_valid_searches():
+    tracker = _tracker()
+    kept = tracker.rollout(0, _start(tracker), 1, 3)  # reads frames 0..10
+    tracker.rollout(9, tracker.reference.kinematic_states(np.array([9]), 1)[0], 1, 3)
+    near = tracker.reference.kinematic_states(np.array([12]), 1)
+    near[:3] += 0.05
+    tracker.set_tracking_target(1, np.array([12]), near, 1)  # invalidates the search from frame 9 only
+    arrays = tracker.state_arrays()
+    assert list(arrays["cache/keys"]) == [next(iter(tracker.cache.entries))]
+    fresh = _tracker()
+    fresh.load_state_arrays(arrays, "<test>")
+    assert fresh.version == tracker.version and fresh.cache.hits == tracker.cache.hits
+    np.testing.assert_array_equal(fresh.reference.body_pos, tracker.reference.body_pos)
+    np.testing.assert_array_equal(fresh.reference.distance, tracker.reference.distance)
+    again = fresh.rollout(0, _start(fresh), 1, 3)
+    assert fresh.stats.rollouts == tracker.stats.rollouts and fresh.cache.hits == tracker.cache.hits + 1
+    for name in ("frames", "states", "cps", "rewards"):
+        np.testing.assert_array_equal(getattr(again.rollout, name), getattr(kept.rollout, name))
+    np.testing.assert_array_equal(again.joints, kept.joints)

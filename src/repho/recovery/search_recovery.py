@@ -19,26 +19,34 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
 
 Nothing here knows how a rollout is made: it only calls the :class:`~repho.recovery.tracker.Tracker`
 interface, so the same driver runs on any tracker (the tests drive it with a toy one).
+
+Between epochs its whole state is :meth:`SearchRecovery.state_arrays` (buffers, samplers, the
+start-sampling RNG, the epoch count and the tracker's state), plain arrays for a data-only
+checkpoint; :meth:`SearchRecovery.load_state_arrays` on a recovery built the same way continues
+with the next epoch exactly as the uninterrupted run does.
 """
 
 from __future__ import annotations
 
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from repho.recovery.buffers import DIRECTIONS, FORWARD, DirectionBuffers, direction_name, init_direction
+from repho.errors import input_error
+from repho.recovery.buffers import (DIRECTIONS, FORWARD, DirectionBuffers, direction_name, from_arrays,
+                                    init_direction, to_arrays)
 from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
 from repho.recovery.contact_points import contact_table
 from repho.recovery.inference import InferenceRollout
 from repho.recovery.result import KinematicCheck, RecoveryResult, recover_result
 from repho.recovery.sampling import DirectionSampler, Starts, maybe_switch, new_sampler, sample_starts
-from repho.recovery.tracker import Tracker
+from repho.recovery.tracker import ResumableTracker
 from repho.recovery.updates import best_state, inter_cross_update, intra_update, track_update
 from repho.task.config import TerminationConfig
+from repho.utils.array_dict import from_json_array, json_array, need, prefixed, section
 
 
 @dataclass
@@ -72,7 +80,7 @@ class Phase:
 class SearchRecovery:
     """Buffers and samplers of both directions (one with ``forward_only``) over one tracker."""
 
-    def __init__(self, tracker: Tracker, kin_states: dict[int, np.ndarray], cfg: RecoveryConfig,
+    def __init__(self, tracker: ResumableTracker, kin_states: dict[int, np.ndarray], cfg: RecoveryConfig,
                  schedule: SearchRecoveryConfig, seed: int) -> None:
         """``kin_states``: per direction, K as (T, D) simulator states in that direction's time."""
         self.tracker = tracker
@@ -178,6 +186,54 @@ class SearchRecovery:
                 if len(frames):
                     self.tracker.set_tracking_target(x, frames, tb.state[frames], d)
         return stats.own_writes, stats.opponent_writes
+
+    # ------------------------------------------------------------------------------- checkpoint
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Everything the next epoch depends on, as named arrays (module doc): ``epoch``,
+        ``directions``, ``rng`` (the bit generator's state, JSON), per direction
+        ``buffers/<dir>/<self|cross|track>/<field>`` (states included) and
+        ``sampler/<dir>/<adaptive|queue>`` (Alg. 2 line 6's mode and the traverse-RSI queue), and
+        the tracker's state under ``tracker/``."""
+        out: dict[str, np.ndarray] = {
+            "epoch": np.array(self.epoch, dtype=np.int64),
+            "directions": np.array(self.directions, dtype=np.int64),
+            "rng": json_array(self.rng.bit_generator.state),
+        }
+        for d in self.directions:
+            name = direction_name(d)
+            out.update(prefixed("buffers", to_arrays(self.bufs[d], with_states=True)))
+            out[f"sampler/{name}/adaptive"] = np.array(self.samplers[d].adaptive)
+            out[f"sampler/{name}/queue"] = self.samplers[d].queue.copy()
+        out.update(prefixed("tracker", self.tracker.state_arrays()))
+        return out
+
+    def load_state_arrays(self, arrays: Mapping[str, np.ndarray], where: str) -> None:
+        """Restore :meth:`state_arrays` into this recovery (built for the same clip and config);
+        a mismatch raises RephoError naming ``where`` (the checkpoint file)."""
+        directions = tuple(int(d) for d in need(arrays, "directions", where))
+        if directions != self.directions:
+            raise input_error(where, "directions", f"{list(directions)}, this run has {list(self.directions)} "
+                                                   "(--forward-only must match)")
+        bufs = section(arrays, "buffers")
+        for d in self.directions:
+            self.bufs[d] = self._checked(from_arrays(bufs, d, where), where)
+            name = direction_name(d)
+            self.samplers[d].adaptive = bool(need(arrays, f"sampler/{name}/adaptive", where))
+            self.samplers[d].queue = np.array(need(arrays, f"sampler/{name}/queue", where), dtype=np.int64)
+        self.rng.bit_generator.state = from_json_array(arrays, "rng", where)
+        self.epoch = int(need(arrays, "epoch", where))
+        self.tracker.load_state_arrays(section(arrays, "tracker"), where)
+
+    def _checked(self, bufs: DirectionBuffers, where: str) -> DirectionBuffers:
+        """``bufs`` when its arrays have this run's shapes (T frames, D state values) and dtypes."""
+        fresh = self.bufs[bufs.direction]
+        for part in ("self_", "cross", "track"):
+            for key, want in vars(getattr(fresh, part)).items():
+                got = getattr(getattr(bufs, part), key)
+                if got.shape != want.shape or got.dtype != want.dtype:
+                    raise input_error(where, f"{direction_name(bufs.direction)}/{part.rstrip('_')}/{key}",
+                                      f"{got.dtype} {got.shape}, this run needs {want.dtype} {want.shape}")
+        return bufs
 
     # ------------------------------------------------------------------------------- result
     def result(self, kin: KinematicCheck, termination: TerminationConfig, deadline: float | None) -> RecoveryResult:

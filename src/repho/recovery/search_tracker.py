@@ -19,12 +19,16 @@ with the candidate simulator. Rollouts are deterministic for (start, frame, dire
 seed): a :class:`RolloutCache` lets the recovery ask for the same rollout twice without paying
 for it twice, and continues a search the time budget cut (the result pass starts from a state an
 earlier rollout already started from).
+
+:meth:`SearchTracker.state_arrays` is its state for the recovery's checkpoint: the targets B_track
+wrote (bit for bit), the contact tables, the target versions and the cache entries still valid.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,12 +37,15 @@ import torch
 from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
 from repho.control.search import BUDGET, END, Progress, SamplingTracker, SearchState, new_search, result_of
-from repho.recovery.buffers import HAND_JOINTS
+from repho.control.state_io import search_state_arrays, search_state_from_arrays
+from repho.errors import input_error
+from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
 from repho.recovery.contact_points import contact_points
 from repho.recovery.inference import InferenceRollout
 from repho.recovery.rollout import Rollout
 from repho.task.reference import Reference, Targets
 from repho.task.torch_rotations import quat_to_matrix
+from repho.utils.array_dict import from_json_array, json_array, need, prefixed, section
 
 StartFix = Callable[[np.ndarray], np.ndarray]
 """(D,) state -> (D,) state made valid to start from (:func:`repho.control.start_state.valid_start_state`)."""
@@ -199,6 +206,42 @@ class SearchTracker:
         out[:, self.velocity_columns] *= -1.0
         return out
 
+    # ---------------------------------------------------------------------------- checkpoint
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Targets written by B_track updates (the reference's packed rows, per direction, at the
+        frames whose version is not 0), both contact tables, the target versions, the totals and
+        the cache entries that are still valid (an invalid one is never served again)."""
+        out: dict[str, np.ndarray] = {
+            "version": np.array([self.version[d] for d in DIRECTIONS], dtype=np.int64),
+            "changed": np.stack([self.changed[d] for d in DIRECTIONS]),
+            "contact_points": self.reference.contact_points.cpu().numpy().copy(),
+            "stats": json_array(dataclasses.asdict(self.stats)),
+        }
+        for d in DIRECTIONS:
+            frames = np.flatnonzero(self.changed[d])
+            out[f"targets/{direction_name(d)}/frames"] = frames
+            out[f"targets/{direction_name(d)}/rows"] = self.reference.target_rows(d, frames)
+        live = {key: e for key, e in self.cache.entries.items() if self._unchanged(e, e.search.direction)}
+        out.update(prefixed("cache", cache_arrays(RolloutCache(live, self.cache.hits, self.cache.continued))))
+        return out
+
+    def load_state_arrays(self, arrays: Mapping[str, np.ndarray], where: str) -> None:
+        """Restore :meth:`state_arrays` (and tell the candidate simulator the targets changed)."""
+        changed = np.asarray(need(arrays, "changed", where), dtype=np.int64)
+        if changed.shape != (2, self.num_frames):
+            raise input_error(where, "tracker/changed", f"shape {changed.shape}: written for a clip of another "
+                                                        f"length (this one has {self.num_frames} frames)")
+        version = need(arrays, "version", where)
+        for i, d in enumerate(DIRECTIONS):
+            self.version[d], self.changed[d] = int(version[i]), changed[i].copy()
+            name = direction_name(d)
+            frames = need(arrays, f"targets/{name}/frames", where)
+            self.reference.restore_target_rows(d, frames, need(arrays, f"targets/{name}/rows", where))
+            self.reference.set_contact_points(d, need(arrays, "contact_points", where)[i])
+        self.sim.targets_changed()
+        self.stats = SearchRolloutStats(**from_json_array(arrays, "stats", where))
+        self.cache = cache_from_arrays(section(arrays, "cache"), where)
+
     # ---------------------------------------------------------------------------- helpers
     def _measured(self, frames: np.ndarray, states: np.ndarray, hand_contact: np.ndarray, step_cost: np.ndarray,
                   direction: int, gave_up: bool, failed_by: tuple[str, ...]) -> InferenceRollout:
@@ -227,3 +270,53 @@ class SearchTracker:
             rot = quat_to_matrix(frame.object_quat.float())
             points.append(self.reference.world_points(frame.object_pos.float(), rot).double().cpu().numpy())
         return np.concatenate(joints), np.concatenate(points)
+
+
+def cache_arrays(cache: RolloutCache) -> dict[str, np.ndarray]:
+    """``cache`` as named arrays: ``keys``, ``counts`` (hits, continued) and per entry i
+    ``i/version``, ``i/search/...`` (:func:`repho.control.state_io.search_state_arrays`) and, once
+    it ended on its own, ``i/run/...`` (:func:`rollout_arrays`)."""
+    out: dict[str, np.ndarray] = {"keys": np.array(list(cache.entries), dtype=str),
+                                  "counts": np.array([cache.hits, cache.continued], dtype=np.int64)}
+    for i, entry in enumerate(cache.entries.values()):
+        out[f"{i}/version"] = np.array(entry.version, dtype=np.int64)
+        out.update(prefixed(f"{i}/search", search_state_arrays(entry.search)))
+        if entry.run is not None:
+            out.update(prefixed(f"{i}/run", rollout_arrays(entry.run)))
+    return out
+
+
+def cache_from_arrays(arrays: Mapping[str, np.ndarray], where: str) -> RolloutCache:
+    """Inverse of :func:`cache_arrays`."""
+    keys = need(arrays, "keys", where)
+    hits, continued = (int(x) for x in need(arrays, "counts", where))
+    entries = {}
+    for i, key in enumerate(keys):
+        run = section(arrays, f"{i}/run")
+        entries[str(key)] = CachedSearch(search_state_from_arrays(section(arrays, f"{i}/search"), where),
+                                         int(need(arrays, f"{i}/version", where)),
+                                         rollout_from_arrays(run, where) if run else None)
+    return RolloutCache(entries, hits, continued)
+
+
+_ROLLOUT_ARRAYS = ("frames", "states", "cps", "rewards")
+_MEASURED_ARRAYS = ("joints", "object_points", "hand_contact")
+
+
+def rollout_arrays(run: InferenceRollout) -> dict[str, np.ndarray]:
+    """A measured rollout as named arrays (its flags and causes included)."""
+    out = {name: getattr(run.rollout, name) for name in _ROLLOUT_ARRAYS}
+    out.update({name: getattr(run, name) for name in _MEASURED_ARRAYS})
+    out["direction"] = np.array(run.rollout.direction, dtype=np.int64)
+    out["flags"] = np.array([run.terminated, run.nonfinite], dtype=bool)
+    out["causes"] = np.array(list(run.causes), dtype=str)
+    return out
+
+
+def rollout_from_arrays(arrays: Mapping[str, np.ndarray], where: str) -> InferenceRollout:
+    """Inverse of :func:`rollout_arrays`."""
+    part = {name: np.array(need(arrays, name, where)) for name in _ROLLOUT_ARRAYS + _MEASURED_ARRAYS}
+    terminated, nonfinite = (bool(x) for x in need(arrays, "flags", where))
+    rollout = Rollout(int(need(arrays, "direction", where)), *(part[name] for name in _ROLLOUT_ARRAYS))
+    return InferenceRollout(rollout, *(part[name] for name in _MEASURED_ARRAYS), terminated=terminated,
+                            nonfinite=nonfinite, causes=tuple(str(c) for c in need(arrays, "causes", where)))

@@ -13,11 +13,13 @@ what it reports. Two implementations:
   :mod:`repho.control`; ``repho recover --tracker sampling``.
 
 The tracking target B_track^d and the contact points of Eq. 10 are set through the tracker too,
-so the recovery never needs to know which one it drives.
+so the recovery never needs to know which one it drives. A :class:`ResumableTracker` also gives
+its state as plain arrays, for the sampling recovery's checkpoint (``--resume``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Protocol
 
 import numpy as np
@@ -56,6 +58,20 @@ class Tracker(Protocol):
 
     def time_reversed(self, states: np.ndarray) -> np.ndarray:
         """(n, D) states with every velocity negated."""
+        ...
+
+
+class ResumableTracker(Tracker, Protocol):
+    """A tracker whose state (tracking targets, contact tables, anything its rollouts depend on)
+    is saved with the recovery's after each epoch and restored on ``--resume``."""
+
+    def state_arrays(self) -> dict[str, np.ndarray]:
+        """Everything a continuation needs, as named numeric or string arrays (no objects)."""
+        ...
+
+    def load_state_arrays(self, arrays: Mapping[str, np.ndarray], where: str) -> None:
+        """Restore :meth:`state_arrays`; a missing or mismatching entry raises RephoError naming
+        ``where`` (the checkpoint file)."""
         ...
 
 
