@@ -32,7 +32,8 @@ def test_writes_the_run_result_and_the_buffers(run):
     for name in ("result.npz", "result_frames.npz", "input.npz", "segments.json", "buffers.npz", "buffers_L.png",
                  "recovery_log.json", "result.json", "config.json"):
         assert (root / name).is_file(), name
-    assert not (root / "checkpoints").exists()  # a search keeps no policy checkpoints
+    # a search keeps no policy checkpoints, only the resumable one of its last epoch
+    assert sorted(p.name for p in (root / "checkpoints").iterdir()) == ["search.npz"]
     summary = json.loads((root / "result.json").read_text())
     assert summary["tracker"] == "sampling" and summary["epochs"] == 2
     assert summary["searches"]["rollouts"] >= 2

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 
 from repho.errors import RephoError
-from repho.presets import PRESETS, parse_overrides, resolve
+from repho.presets import PRESETS, RunConfig, parse_overrides, resolve
 from repho.recovery.config import TRACKERS
+
+if TYPE_CHECKING:
+    from repho.pipeline.run_folder import RunFolder
 
 SET_HELP = "Override one config value, KEY=VALUE with a dotted key (e.g. rl.num_envs=32); repeatable."
 
@@ -23,7 +27,8 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., "--out", help="Run folder."),
         preset: str = typer.Option("cpu", "--preset", help=f"One of {', '.join(PRESETS)}."),
         epochs: int = typer.Option(None, "--epochs", help="Epochs to train (default: the preset's rl.max_epochs)."),
-        resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its last checkpoint."),
+        resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its last checkpoint "
+                                    "(its stored config; --epochs and --budget-minutes may be given again)."),
         init: Path = typer.Option(None, "--init", help="Checkpoint whose policy both directions start from."),
         no_adaptive: bool = typer.Option(False, "--no-adaptive-sampling", help="Ablation: traverse RSI only."),
         no_kin_update: bool = typer.Option(False, "--no-kinematic-update", help="Ablation: keep the kinematic input in the buffers and as tracking target."),
@@ -37,9 +42,9 @@ def register(app: typer.Typer) -> None:
         """Recover a physically plausible HOI from a noisy kinematic sequence (RePHO, S.3)."""
         from repho.data.loaders.registry import LoadOptions, load_sequence
         from repho.pipeline.recover import initial_policy, recover
-        from repho.pipeline.recover_search import recover_search
+        from repho.pipeline.recover_search import recover_search, set_search_max_epochs
         from repho.pipeline.recovery_problem import build_recovery_problem
-        from repho.pipeline.run_folder import create, reopen
+        from repho.pipeline.run_folder import create, reopen, stored_run
         from repho.pipeline.train import set_max_epochs
 
         ablations = {"adaptive_sampling": not no_adaptive, "kinematic_update": not no_kin_update,
@@ -47,18 +52,20 @@ def register(app: typer.Typer) -> None:
         if tracker is not None and tracker not in TRACKERS:
             raise RephoError(f"--tracker: {tracker!r}: choose one of {', '.join(TRACKERS)}")
         if resume:
-            if tracker == "sampling":
-                raise RephoError(f"{out}: --resume: not available with --tracker sampling yet; start the run again")
             if no_adaptive or no_kin_update or forward_only or overrides:
                 raise RephoError(f"{out}: --resume: the run's stored config is used; drop the ablation flags and --set")
-            folder, cfg = reopen(out)
+            sampling = resumed_tracker(*stored_run(out), tracker) == "sampling"
+            if sampling and init is not None:
+                raise RephoError(f"{out}: --resume: --init: the sampling tracker learns no policy; drop --init")
+            folder, cfg = reopen(out, checkpoint=None if sampling else "checkpoints/last.pt")
             if epochs is not None:
-                cfg = set_max_epochs(folder, cfg, epochs)
-            sampling = False
+                cfg = (set_search_max_epochs if sampling else set_max_epochs)(folder, cfg, epochs)
         else:
             cfg = resolve(preset, parse_overrides(overrides))
-            cfg = dataclasses.replace(cfg, recovery=cfg.recovery.replace(**ablations))
-            sampling = (tracker or cfg.search_recovery.tracker) == "sampling"
+            chosen = tracker or cfg.search_recovery.tracker
+            cfg = dataclasses.replace(cfg, recovery=cfg.recovery.replace(**ablations),
+                                      search_recovery=dataclasses.replace(cfg.search_recovery, tracker=chosen))
+            sampling = chosen == "sampling"
             if sampling and init is not None:
                 raise RephoError("--init: the sampling tracker learns no policy; use it with --tracker ppo")
             if init is not None:
@@ -74,7 +81,7 @@ def register(app: typer.Typer) -> None:
         if sampling:
             with _PhaseBar() as bar:
                 summary = recover_search(seq, folder, cfg, budget_s=budget, on_phase=bar.update,
-                                         render=not no_video)
+                                         render=not no_video, resume=resume)
         else:
             with _Bar(cfg.rl.max_epochs) as bar:
                 summary = recover(build_recovery_problem(seq, cfg), folder, cfg, resume=resume, init=init,
@@ -96,6 +103,23 @@ def register(app: typer.Typer) -> None:
         with (_PhaseBar() if tracker == "sampling" else _Bar(None)) as bar:
             summary = run_demo(out, 60.0 * minutes, noise, tracker, on_progress=bar.update)
         _print_summary(Path(summary["run_folder"]), summary)
+
+
+def resumed_tracker(folder: RunFolder, cfg: RunConfig, given: str | None) -> str:
+    """The tracker a ``--resume`` of ``folder`` continues with: the one whose checkpoint is there
+    (``checkpoints/search.npz``: sampling, ``checkpoints/last.pt``: ppo; run folders of earlier
+    versions did not store the tracker ``--tracker`` chose), else the stored config's or ``given``.
+    A ``given`` one that differs from the checkpoint's is refused."""
+    if folder.search_checkpoint.is_file():
+        found = "sampling"
+    elif folder.last_checkpoint.is_file():
+        found = "ppo"
+    else:
+        return given or cfg.search_recovery.tracker
+    if given is not None and given != found:
+        raise RephoError(f"{folder.root}: --resume: --tracker {given}: this run's checkpoint is of the {found} "
+                         "tracker; drop --tracker")
+    return found
 
 
 class _Bar:
@@ -132,25 +156,28 @@ class _Bar:
 
 
 class _PhaseBar:
-    """A tqdm bar over the wall budget of the sampling recovery, its phase beside it."""
+    """A tqdm bar over the wall budget of the sampling recovery, its phase beside it; drawn from
+    the first phase on, so an error while the run is set up (a refused checkpoint) stays one line."""
 
     def __init__(self) -> None:
         self.bar = None
 
     def __enter__(self) -> _PhaseBar:
-        from tqdm import tqdm
-
-        self.bar = tqdm(total=None, unit="s", dynamic_ncols=True)
         return self
 
     def update(self, phase) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=None, unit="s", dynamic_ncols=True)
         self.bar.total = int(round(phase.budget_s))
         self.bar.n = int(min(phase.elapsed_s, phase.budget_s))
         self.bar.set_description(phase.name, refresh=False)
         self.bar.refresh()
 
     def __exit__(self, *exc) -> bool:
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
         return False
 
 

@@ -17,11 +17,17 @@ Outputs in the run folder (besides config.json and run.json):
 | buffers_L.png | heatmap of L (frames x slots, both directions) |
 | recovery_log.json | every epoch's rollouts, Alg. 3 updates and timings |
 | recover.mp4 | input and result side by side (needs OpenGL) |
+| checkpoints/search.npz | the resumable checkpoint after the last completed epoch (pipeline/search_checkpoint.py) |
 | result.json | the summary ``repho recover`` prints |
+
+``resume`` continues from ``checkpoints/search.npz`` with the next epoch, exactly as the
+uninterrupted run would (the checkpoint holds the rollout cache too, so nothing is searched twice);
+the budget is the run's total, the time of completed epochs counted, that of a lost one not.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable
@@ -38,12 +44,14 @@ from repho.errors import RephoError
 from repho.pipeline.recovery_problem import kinematic_check
 from repho.pipeline.run_folder import RunFolder, write_result
 from repho.pipeline.run_result import write_run_result
+from repho.pipeline.search_checkpoint import (Fingerprint, RunProgress, SearchCheckpoint, load_search_checkpoint,
+                                              run_fingerprint, save_search_checkpoint)
 from repho.pipeline.track import TrackProblem, build_track_problem
-from repho.presets import RunConfig
+from repho.presets import RunConfig, to_json
 from repho.recovery.buffers import to_arrays
 from repho.recovery.plots import close_figure, length_heatmap
 from repho.recovery.result import RecoveryResult, merge_fallback
-from repho.recovery.search_recovery import Phase, SearchRecovery
+from repho.recovery.search_recovery import Phase, SearchEpoch, SearchRecovery
 from repho.recovery.search_tracker import SearchTracker
 from repho.sim.config import RenderConfig
 from repho.sim.factory import make_backend
@@ -78,16 +86,24 @@ def default_budget_s(cfg: RunConfig, num_frames: int) -> float:
 
 
 def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s: float | None = None,
-                   on_phase: Callable[[Phase], None] | None = None, render: bool = True) -> dict[str, Any]:
-    """Recover ``seq`` into ``folder`` (module doc); returns the result.json summary."""
-    t0 = time.monotonic()
+                   on_phase: Callable[[Phase], None] | None = None, render: bool = True,
+                   resume: bool = False) -> dict[str, Any]:
+    """Recover ``seq`` into ``folder`` (module doc); returns the result.json summary.
+
+    ``resume``: continue from the folder's checkpoint with the next epoch (:func:`resume_point`);
+    ``budget_s`` is the run's total budget, the wall time already spent counting against it
+    (None: the budget the run had)."""
+    started = time.monotonic()
     problem = build_track_problem(seq, cfg)
     t_all = problem.sequence.num_frames
-    budget = default_budget_s(cfg, t_all) if budget_s is None else float(budget_s)
+    fingerprint = run_fingerprint(problem.sequence, cfg)
+    saved = resume_point(folder, fingerprint) if resume else None
+    progress = run_progress(saved, budget_s, default_budget_s(cfg, t_all))
+    budget = progress.budget_s
+    t0 = started - progress.elapsed_s
     deadline = t0 + budget
     check = kinematic_check(problem.reference)
     backend = make_backend(problem.scene, cfg.control.samples, cfg.sim)
-    log: list[dict[str, Any]] = []
 
     current = ["start"]
 
@@ -109,27 +125,32 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
         tracker.on_progress = window
         kin = {d: problem.reference.kinematic_states(np.arange(t_all), d) for d in (1, -1)}
         recovery = SearchRecovery(tracker, kin, cfg.recovery, cfg.search_recovery, cfg.rl.seed)
+        if saved is not None:
+            recovery.load_state_arrays(saved.arrays, str(folder.search_checkpoint))
         stopped_by = "max_epochs"
-        last_epoch_s = 0.0
         while recovery.epoch < cfg.search_recovery.max_epochs:
             explore_deadline = deadline - result_reserve(budget, tracker.stats.seconds_per_frame, t_all)
-            if time.monotonic() + last_epoch_s >= explore_deadline:
+            if time.monotonic() + progress.last_epoch_s >= explore_deadline:
                 stopped_by = "budget"
                 break
-            report = recovery.run_epoch(explore_deadline, phase)
-            last_epoch_s = report.seconds
-            log.append({"epoch": report.epoch, "seconds": round(report.seconds, 2), "counts": report.counts,
-                        "events": report.events})
+            report = _epoch(recovery, explore_deadline, phase, folder)
+            progress.last_epoch_s = report.seconds
+            progress.log.append({"epoch": report.epoch, "seconds": round(report.seconds, 2),
+                                 "counts": report.counts, "events": report.events})
+            progress.elapsed_s = time.monotonic() - t0
+            save_search_checkpoint(folder.search_checkpoint, recovery, progress, fingerprint)
         phase("result")
         res = recovery.result(check, cfg.task.termination, deadline)
     finally:
         backend.close()
-    outputs = write_outputs(folder.root, problem, recovery, res, log, render)
+    outputs = write_outputs(folder.root, problem, recovery, res, progress.log, render)
+    outputs["checkpoint"] = folder.search_checkpoint
     summary = {
         "run_folder": str(folder.root),
         "tracker": "sampling",
         "epochs": recovery.epoch,
         "stopped_by": stopped_by,
+        "resumed_after_epoch": None if saved is None else saved.epoch,
         "budget_s": round(budget, 1),
         "fraction_simulated": res.fraction_simulated,
         "segments": res.to_json()["segments"],
@@ -142,6 +163,50 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
     }
     write_result(folder, summary)
     return summary
+
+
+def resume_point(folder: RunFolder, fingerprint: Fingerprint) -> SearchCheckpoint | None:
+    """The folder's checkpoint, checked against this run; None, said in one line, when the run
+    stopped before its first epoch ended (there is nothing to continue: it starts over)."""
+    path = folder.search_checkpoint
+    if not path.is_file():
+        print(f"repho: {path}: no checkpoint yet (the run stopped in its first epoch); starting it again "
+              "from the beginning", flush=True)
+        return None
+    return load_search_checkpoint(path, fingerprint)
+
+
+def run_progress(saved: SearchCheckpoint | None, budget_s: float | None, default_s: float) -> RunProgress:
+    """The run's progress so far (none on a new run) with its total budget: ``budget_s`` when
+    given, else the checkpoint's, else ``default_s``."""
+    if saved is None:
+        return RunProgress(0.0, default_s if budget_s is None else float(budget_s), 0.0, [])
+    progress = saved.progress
+    if budget_s is not None:
+        progress.budget_s = float(budget_s)
+    return progress
+
+
+def _epoch(recovery: SearchRecovery, deadline: float, phase: Callable[[str], None],
+           folder: RunFolder) -> SearchEpoch:
+    """One epoch; on Ctrl-C (or SIGTERM) says what ``--resume`` continues from, then re-raises."""
+    try:
+        return recovery.run_epoch(deadline, phase)
+    except KeyboardInterrupt:
+        done = recovery.epoch - 1
+        kept = "--resume starts the run again"
+        if done:
+            kept = f"{folder.search_checkpoint} holds epoch {done}, --resume continues from it"
+        print(f"\nrepho: epoch {done + 1} lost; {kept}", flush=True)
+        raise
+
+
+def set_search_max_epochs(folder: RunFolder, cfg: RunConfig, epochs: int) -> RunConfig:
+    """``cfg`` with ``search_recovery.max_epochs = epochs``, stored back into the folder (``--epochs``
+    on a resume; the checkpoint's fingerprint leaves it out)."""
+    new = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery, max_epochs=epochs))
+    write_text_atomic(folder.config_path, to_json(new))
+    return new
 
 
 def write_outputs(root: Path, problem: TrackProblem, recovery: SearchRecovery, res: RecoveryResult,
@@ -181,17 +246,20 @@ def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Pa
                       **ablation: bool) -> None:
     """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): recover within ``budget_s``
     (``init`` is unused: the sampling tracker learns no policy). No video. ``ablation``:
-    :class:`RecoveryConfig` switches to change."""
-    import dataclasses
-
+    :class:`RecoveryConfig` switches to change. A folder that already holds this run is resumed
+    (its stored config; ``budget_s`` stays the total)."""
     from repho.data.loaders.registry import LoadOptions, load_sequence
-    from repho.pipeline.run_folder import create
+    from repho.pipeline.run_folder import create, reopen
     from repho.presets import resolve
 
+    seq = load_sequence(Path(input_path), None, LoadOptions()).sequence
+    if (Path(run_dir) / "config.json").is_file():
+        folder, cfg = reopen(Path(run_dir), checkpoint=None)
+        recover_search(seq, folder, cfg, budget_s=budget_s, render=False, resume=True)
+        return
     cfg = resolve(preset)
     cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery, tracker="sampling"),
                               recovery=cfg.recovery.replace(**ablation))
-    seq = load_sequence(Path(input_path), None, LoadOptions()).sequence
     folder = create(Path(run_dir), cfg, Path(input_path))
     recover_search(seq, folder, cfg, budget_s=budget_s, render=False)
 

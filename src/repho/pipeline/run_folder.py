@@ -5,7 +5,8 @@ Layout::
     DIR/config.json        resolved RunConfig (repho.presets.to_json)
     DIR/run.json           git commit, command line, input, start time(s) of the run and its resumes
     DIR/tb/                tensorboard event files
-    DIR/checkpoints/       epoch_NNNNN.pt (policy only) every rl.checkpoint_every epochs, last.pt (full, resumable)
+    DIR/checkpoints/       epoch_NNNNN.pt (policy only) every rl.checkpoint_every epochs, last.pt (full, resumable);
+                           search.npz on the sampling tracker (resumable, after every epoch)
     DIR/result.json        the end-of-training evaluation
 """
 
@@ -57,6 +58,11 @@ class RunFolder:
         return self.checkpoint_dir / "last.pt"
 
     @property
+    def search_checkpoint(self) -> Path:
+        """The resumable checkpoint of ``repho recover --tracker sampling`` (after every epoch)."""
+        return self.checkpoint_dir / "search.npz"
+
+    @property
     def result_path(self) -> Path:
         """End-of-training evaluation JSON."""
         return self.root / "result.json"
@@ -78,19 +84,25 @@ def create(root: Path, cfg: RunConfig, input_path: Path) -> RunFolder:
     return folder
 
 
-def reopen(root: Path, checkpoint: str = "checkpoints/last.pt") -> tuple[RunFolder, RunConfig]:
+def reopen(root: Path, checkpoint: str | None = "checkpoints/last.pt") -> tuple[RunFolder, RunConfig]:
     """Open an existing run folder for ``--resume``: its stored config and a new start record.
-    ``checkpoint`` (relative to the folder) is the file the resume continues from."""
-    folder = RunFolder(Path(root))
-    if not folder.config_path.is_file():
-        raise input_error(folder.root, "config.json", "no run to resume here (missing)")
-    if not (folder.root / checkpoint).is_file():
+    ``checkpoint`` (relative to the folder) is the file the resume continues from (None: the caller
+    decides what a missing one means)."""
+    folder, cfg = stored_run(root)
+    if checkpoint is not None and not (folder.root / checkpoint).is_file():
         raise input_error(folder.root, checkpoint, "no checkpoint to resume from (missing)")
-    cfg = from_json(folder.config_path.read_text(), str(folder.config_path))
     meta = read_meta(folder)
     meta["starts"].append(_start_record())
     write_text_atomic(folder.meta_path, json.dumps(meta, indent=2) + "\n")
     return folder, cfg
+
+
+def stored_run(root: Path) -> tuple[RunFolder, RunConfig]:
+    """An existing run folder and its stored config (nothing written)."""
+    folder = RunFolder(Path(root))
+    if not folder.config_path.is_file():
+        raise input_error(folder.root, "config.json", "no run to resume here (missing)")
+    return folder, from_json(folder.config_path.read_text(), str(folder.config_path))
 
 
 def read_meta(folder: RunFolder) -> dict[str, Any]:
