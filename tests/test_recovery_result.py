@@ -65,3 +65,18 @@ def test_no_restart_point_gives_fallback_to_the_end():
     kin.joints[20:, :, 0] = 2.0
     res = recover_result(_tracker(env, agent), bufs, kin_states, kin, TerminationConfig(), min_restart_length=5)
     assert res.segments == (Segment(0, 19, True, "joints"), Segment(20, T - 1, False, FALLBACK))
+
+
+def test_restart_length_zero_goes_on_at_the_next_frame_from_the_input():
+    """The baseline's rule (pipeline/baseline_search.py): with buffers that hold only the input,
+    min_restart_length 0 restarts at the frame after each failure, from K there."""
+    env, agent, kin_states, bufs, kin = setup()
+    kin.joints[10:13, :, 0] = 2.0  # frames 10-12 fail whatever is simulated
+    assert restart_point(bufs, 10, 0) == (11, 0) and restart_point(bufs, 10, 5) is None
+    res = recover_result(_tracker(env, agent), bufs, kin_states, kin, TerminationConfig(), min_restart_length=0)
+    assert res.segments == (
+        Segment(0, 9, True, "joints"),
+        Segment(10, 12, False, FALLBACK),  # restarts at 11 and 12 fail at once
+        Segment(13, T - 1, True, "end_of_sequence"),
+    )
+    np.testing.assert_allclose(res.states[13], kin_states[13])  # restarted from the input

@@ -2,7 +2,8 @@
 
 Each is ``fn(input_path, run_dir, budget_s, init, preset) -> None`` and leaves a finished run folder
 (:func:`repho.pipeline.run_result.write_run_result`). ``kinematic`` is the input itself;
-``baseline``, ``recover`` and ``track`` call the train / recover / track pipelines' ``run_for_benchmark`` entry point
+``baseline``, ``recover`` and ``track`` call the train / recover / track (or baseline_search) pipelines'
+``run_for_benchmark`` entry point
 (same signature; docs/architecture.md), which each pipeline module provides.
 """
 
@@ -26,7 +27,7 @@ def kinematic(input_path: Path, run_dir: Path, budget_s: float, init: Path | Non
 
 
 PIPELINE_ENTRIES: dict[str, str | dict[str, str]] = {
-    "baseline": {"ppo": "repho.pipeline.train", "sampling": "repho.pipeline.track"},
+    "baseline": {"ppo": "repho.pipeline.train", "sampling": "repho.pipeline.baseline_search"},
     "recover": {"ppo": "repho.pipeline.recover", "sampling": "repho.pipeline.recover_search"},
     "track": "repho.pipeline.track",
     "recover_no_backward": "repho.pipeline.recover_search:run_no_backward",
@@ -36,8 +37,10 @@ PIPELINE_ENTRIES: dict[str, str | dict[str, str]] = {
 """Method -> the module whose ``run_for_benchmark`` runs it, or ``module:function`` for another
 entry of the same signature; a dict picks the entry by the preset's tracker
 (``search_recovery.tracker``). ``baseline`` is the tracker without the paper's mechanism: RSI-trained
-PPO (``repho train``), or on the sampling tracker one forward search over the input (``repho
-track``: no buffers, no backward direction, no target updates); ``recover`` is ``repho recover``
+PPO (``repho train``), or on the sampling tracker the recovery's result pass alone
+(pipeline/baseline_search.py: the forward search over the input with the same restart rule as the
+recovery, no buffers, no backward direction, no target updates; ``track`` is one forward search
+without restarts); ``recover`` is ``repho recover``
 on the same tracker; the ``recover_no_*`` methods are the ablations of the recovery on the
 sampling tracker."""
 

@@ -123,7 +123,8 @@ class SearchRecoveryConfig:
     """Which tracker ``repho recover`` uses by default: ``sampling`` (this config) or ``ppo``
     (the paper's policies, :class:`RecoveryConfig` and ``rl``)."""
     max_epochs: int = 3
-    """Epochs at most (the time budget usually ends the run first)."""
+    """Epochs at most (the time budget usually ends the run first); 0 runs only the result pass
+    over the input (the benchmark's ``baseline`` on this tracker, pipeline/baseline_search.py)."""
     rollouts_per_epoch: int = 1
     """Searches per direction per epoch. Epoch 1 starts the first at the direction's first frame
     (frame 0 forward, T-1 backward) from the input, the others by Alg. 2."""
@@ -140,6 +141,12 @@ class SearchRecoveryConfig:
     since there are only a few)."""
     track_period: int = 1
     """Epochs between tracking-target updates (Alg. 3: every 100 of 2000; here every epoch)."""
+    restart_min_length: int | None = None
+    """Restart rule of the result pass (S.6 fallback): after a failure the forward rollout goes on
+    from the first later frame whose best forward buffer slot holds L >= this. None: L_valid,1
+    (the recovery); 0: the very next frame, from whatever the buffer holds there, which for a run
+    without epochs is the input (the baseline gets the same restart as the recovery, from what it
+    has)."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the
@@ -148,7 +155,9 @@ class SearchRecoveryConfig:
     def __post_init__(self) -> None:
         if self.tracker not in TRACKERS:
             raise RephoError(f"SearchRecoveryConfig: tracker: must be one of {TRACKERS}, got {self.tracker!r}")
-        for name in ("max_epochs", "rollouts_per_epoch", "traverse_rsi_epochs", "cross_period", "track_period"):
+        if self.max_epochs < 0 or (self.restart_min_length is not None and self.restart_min_length < 0):
+            raise RephoError("SearchRecoveryConfig: max_epochs and restart_min_length: must be >= 0")
+        for name in ("rollouts_per_epoch", "traverse_rsi_epochs", "cross_period", "track_period"):
             if getattr(self, name) < 1:
                 raise RephoError(f"SearchRecoveryConfig: {name}: must be >= 1, got {getattr(self, name)}")
         if self.max_rollout_frames < 0 or self.min_valid_slots < 0 or self.seconds_per_frame <= 0:

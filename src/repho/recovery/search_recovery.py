@@ -240,7 +240,9 @@ class SearchRecovery:
         """The forward rollout from frame 0 with restarts, S.6 against the input (module doc)."""
         fwd = self.bufs[FORWARD]
         self.tracker.set_contact_table(FORWARD, contact_table(fwd.self_.cp, fwd.self_.length))
-        return recover_result(self.tracker, fwd, self.kin[FORWARD], kin, termination, self.cfg.l_valid_1, deadline)
+        restart = self.schedule.restart_min_length
+        return recover_result(self.tracker, fwd, self.kin[FORWARD], kin, termination,
+                              self.cfg.l_valid_1 if restart is None else restart, deadline)
 
     def summary(self) -> dict[str, object]:
         """Buffer facts per direction, for result.json."""
