@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from repho.cli.main import main
+from repho.control.start_state import StartReport
 from repho.data.example import generate_example
 from repho.data.sequence import load, save
 from repho.pipeline.run_result import read_run_result
@@ -33,6 +34,8 @@ def test_track_writes_every_output_and_evaluate_reads_it(clip, tmp_path, capsys)
     assert main(["track", str(clip), "--out", str(run), *SMALL]) == 0
     report = json.loads((run / "track.json").read_text())
     assert report["finished"] and not report["partial"] and report["frames_tracked"] == 12
+    # the start state's report (docs/tracking.md, Outputs)
+    assert set(report["start_state"]) == set(StartReport(0.0, 0.0, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0).to_json())
     for name in ("result.npz", "controls.npz", "segments.json", "track_cost.png", "search_state.npz", "config.json"):
         assert (run / name).is_file(), name
     res = read_run_result(run)
