@@ -76,6 +76,20 @@ class PPOConfig:
     """Running mean/std observation normaliser (InterMimic ``normalize_input: True``)."""
     obs_clip: float = 5.0
     """Normalised observations are clipped to [-obs_clip, obs_clip] (rl_games' running mean/std)."""
+    critic_warmup_epochs: int = 0
+    """Epochs at the start of a run (counted in epochs done, so a resume continues the count) whose
+    PPO updates step only the critic: the actor, its Adam state and its adaptive rate are left
+    untouched and the observation normaliser is frozen, so the policy collecting those epochs is
+    exactly the one the run started from. Not in the paper (S.5 starts PPO from pi_pre with no
+    such phase; InterMimic has none). Meant for ``--init`` from a cloned policy (issue #15): its
+    critic was fitted to one demonstration's returns, so the first advantages off the
+    demonstration are mostly critic error, and unwarmed updates move the cloned actor on them
+    (docs/learning.md, "PPO fine-tuning from the cloned policy"). 0 = no warm-up."""
+    freeze_normalizer: bool = False
+    """Never update the observation normaliser's statistics after the start: a run started with
+    ``--init`` keeps the statistics the policy was trained with (a cloned policy's are those of its
+    demonstration pairs, count ~60, which the first 2,048-step epoch would otherwise replace). From
+    scratch this keeps the identity statistics (no normalisation but the clip)."""
     actor_hidden: tuple[int, ...] = (1024, 1024, 512)
     """Hidden sizes of the actor mean MLP (InterMimic [1024, 1024, 512]; PhysHOI [1024, 512])."""
     critic_hidden: tuple[int, ...] = (1024, 1024, 512)
@@ -116,6 +130,8 @@ class PPOConfig:
             raise RephoError(f"config: rl.precision: unknown {self.precision!r} ({', '.join(PRECISIONS)})")
         if self.activation not in ("relu", "elu", "tanh"):
             raise RephoError(f"config: rl.activation: unknown {self.activation!r} (relu, elu, tanh)")
+        if self.critic_warmup_epochs < 0:
+            raise RephoError(f"config: rl.critic_warmup_epochs: {self.critic_warmup_epochs} is negative")
 
     @classmethod
     def paper(cls) -> PPOConfig:

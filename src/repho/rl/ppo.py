@@ -19,7 +19,7 @@ from repho.rl.losses import adapted_lr, bounds_loss, clipped_surrogate_loss, gau
 from repho.rl.networks import Critic, GaussianActor
 from repho.rl.normalizer import RunningNormalizer
 from repho.rl.precision import use_bf16
-from repho.rl.storage import RolloutStorage
+from repho.rl.storage import Minibatch, RolloutStorage
 
 VALUE_CHUNK = 8192
 """Rows per critic pass in :meth:`PPOAgent.value` (a paper horizon is 32 x 1024 = 32768 rows)."""
@@ -86,46 +86,56 @@ class PPOAgent:
         storage.advantages.copy_(adv)
         storage.returns.copy_(ret)
 
-    def update(self, storage: RolloutStorage) -> dict[str, float]:
-        """GAE, then ``mini_epochs`` passes of minibatch Adam steps; returns mean losses and KL."""
+    def update(self, storage: RolloutStorage, train_actor: bool = True) -> dict[str, float]:
+        """GAE, then ``mini_epochs`` passes of minibatch Adam steps; returns mean losses and KL.
+
+        ``train_actor = False`` (a critic warm-up epoch, :attr:`PPOConfig.critic_warmup_epochs`)
+        steps only the critic: the actor's parameters, its optimiser state and its learning rate
+        are left as they are, and the actor's entries (losses, KL, clip fraction) are left out."""
         self.compute_returns(storage)
         cfg = self.cfg
-        sums = {"loss/actor": 0.0, "loss/critic": 0.0, "loss/bounds": 0.0, "loss/entropy": 0.0, "kl": 0.0,
-                "clip_fraction": 0.0}
+        sums: dict[str, float] = {"loss/critic": 0.0}
+        if train_actor:
+            sums.update({"loss/actor": 0.0, "loss/bounds": 0.0, "loss/entropy": 0.0, "kl": 0.0, "clip_fraction": 0.0})
         steps = 0
         for mb in storage.minibatches(cfg.minibatch_size, cfg.mini_epochs):
-            mean = self.actor(mb.obs)
-            log_prob = self.actor.log_prob(mean, mb.actions)
-            with torch.no_grad():
-                kl = float(gaussian_kl(mb.old_mean, storage.log_std.expand_as(mean), mean,
-                                       self.actor.log_std.expand_as(mean)))
-            if cfg.lr_schedule == "adaptive":
-                lr = adapted_lr(self.actor_lr, kl, cfg.desired_kl, cfg.lr_bounds)
-                for group in self.actor_opt.param_groups:
-                    group["lr"] = lr
-            surrogate = clipped_surrogate_loss(log_prob, mb.old_log_prob, mb.advantages, cfg.clip_epsilon)
-            b_loss = bounds_loss(mean, cfg.bounds_soft_limit)
-            entropy = self.actor.entropy(mean).mean()
-            actor_loss = surrogate + cfg.bounds_loss_coef * b_loss - cfg.entropy_coef * entropy
-            _step(self.actor_opt, self.actor, actor_loss, cfg.max_grad_norm)
-
+            if train_actor:
+                for key, value in self._actor_step(mb, storage.log_std).items():
+                    sums[key] += value
             c_loss = value_loss(self.critic(mb.obs), mb.returns)
             _step(self.critic_opt, self.critic, cfg.value_loss_coef * c_loss, cfg.max_grad_norm)
-
-            with torch.no_grad():
-                ratio = torch.exp(log_prob - mb.old_log_prob)
-                sums["clip_fraction"] += float(((ratio - 1.0).abs() > cfg.clip_epsilon).float().mean())
-                sums["kl"] += kl
-            sums["loss/actor"] += float(surrogate.detach())
             sums["loss/critic"] += float(c_loss.detach())
-            sums["loss/bounds"] += float(b_loss.detach())
-            sums["loss/entropy"] += float(entropy.detach())
             steps += 1
         out = {k: v / steps for k, v in sums.items()}
         out["lr/actor"] = self.actor_lr
+        out["update/actor_trained"] = float(train_actor)
         out["value/explained_variance"] = explained_variance(storage.values, storage.returns)
         out["policy/std"] = float(self.actor.log_std.detach().exp().mean())
         return out
+
+    def _actor_step(self, mb: Minibatch, collect_log_std: torch.Tensor) -> dict[str, float]:
+        """One Adam step of the actor on a minibatch (S.5 clipped surrogate + Table S.3 bounds loss,
+        the adaptive rate first); its losses, KL to the collecting policy and clip fraction."""
+        cfg = self.cfg
+        mean = self.actor(mb.obs)
+        log_prob = self.actor.log_prob(mean, mb.actions)
+        with torch.no_grad():
+            kl = float(gaussian_kl(mb.old_mean, collect_log_std.expand_as(mean), mean,
+                                   self.actor.log_std.expand_as(mean)))
+        if cfg.lr_schedule == "adaptive":
+            lr = adapted_lr(self.actor_lr, kl, cfg.desired_kl, cfg.lr_bounds)
+            for group in self.actor_opt.param_groups:
+                group["lr"] = lr
+        surrogate = clipped_surrogate_loss(log_prob, mb.old_log_prob, mb.advantages, cfg.clip_epsilon)
+        b_loss = bounds_loss(mean, cfg.bounds_soft_limit)
+        entropy = self.actor.entropy(mean).mean()
+        actor_loss = surrogate + cfg.bounds_loss_coef * b_loss - cfg.entropy_coef * entropy
+        _step(self.actor_opt, self.actor, actor_loss, cfg.max_grad_norm)
+        with torch.no_grad():
+            ratio = torch.exp(log_prob - mb.old_log_prob)
+            clipped = float(((ratio - 1.0).abs() > cfg.clip_epsilon).float().mean())
+        return {"loss/actor": float(surrogate.detach()), "loss/bounds": float(b_loss.detach()),
+                "loss/entropy": float(entropy.detach()), "kl": kl, "clip_fraction": clipped}
 
     def state_dict(self) -> dict[str, Any]:
         """Networks, normaliser and both optimisers (everything an update depends on)."""

@@ -132,8 +132,9 @@ class Runner:
         successors: list[torch.Tensor] = []  # normalised true successors of truncated steps, (t, env) order
         obs = self.obs
         st.log_std.copy_(agent.actor.log_std.detach())
+        update_normalizer = self.normalizer_updates
         for t in range(cfg.horizon):
-            obs_n = agent.normalize(obs, update=True)
+            obs_n = agent.normalize(obs, update=update_normalizer)
             actions, log_prob, mean = agent.act(obs_n)
             out = self.env.step(actions)
             self.episode_step += 1
@@ -174,11 +175,25 @@ class Runner:
         self._collect_s = time.perf_counter() - t0
         return st
 
+    @property
+    def warming_up(self) -> bool:
+        """True while the epoch being collected / updated is a critic warm-up epoch
+        (:attr:`PPOConfig.critic_warmup_epochs`, counted in epochs done, so a resume continues it)."""
+        return self.epoch < self.cfg.critic_warmup_epochs
+
+    @property
+    def normalizer_updates(self) -> bool:
+        """Whether this epoch's collection merges its observations into the normaliser: not during
+        the critic warm-up (the policy acting must be the one the run started from) and never with
+        :attr:`PPOConfig.freeze_normalizer`."""
+        return not (self.warming_up or self.cfg.freeze_normalizer)
+
     # ------------------------------------------------------------------ update
     def update(self) -> EpochStats:
-        """PPO update on the collected horizon; advances :attr:`epoch` and returns the epoch's stats."""
+        """PPO update on the collected horizon (critic only during the warm-up); advances
+        :attr:`epoch` and returns the epoch's stats."""
         t0 = time.perf_counter()
-        losses = self.agent.update(self.storage)
+        losses = self.agent.update(self.storage, train_actor=not self.warming_up)
         update_s = time.perf_counter() - t0
         self.epoch += 1
         seconds = self._collect_s + update_s
