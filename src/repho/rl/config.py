@@ -83,8 +83,11 @@ class PPOConfig:
     exactly the one the run started from. Not in the paper (S.5 starts PPO from pi_pre with no
     such phase; InterMimic has none). Meant for ``--init`` from a cloned policy (issue #15): its
     critic was fitted to one demonstration's returns, so the first advantages off the
-    demonstration are mostly critic error, and unwarmed updates move the cloned actor on them
-    (docs/learning.md, "PPO fine-tuning from the cloned policy"). 0 = no warm-up."""
+    demonstration are partly critic error, and unwarmed updates move the cloned actor on them.
+    0 in both presets: on the built-in example 10 warm-up epochs let the critic settle (explained
+    variance 0.2-0.6 -> 0.85-0.92) but changed neither the episode length reached nor the first
+    actor update's KL, which the Table S.3 bounds loss dominates (docs/learning.md, "PPO
+    fine-tuning from the cloned policy"). 0 = no warm-up."""
     freeze_normalizer: bool = False
     """Never update the observation normaliser's statistics after the start: a run started with
     ``--init`` keeps the statistics the policy was trained with (a cloned policy's are those of its
