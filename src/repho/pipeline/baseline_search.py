@@ -33,16 +33,7 @@ def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Pa
     """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): the baseline within
     ``budget_s`` (``init`` unused: the tracker learns nothing). No video. A folder that already
     holds the run is resumed like a recovery's."""
-    from repho.data.loaders.registry import LoadOptions, load_sequence
-    from repho.pipeline.recover_search import recover_search
-    from repho.pipeline.run_folder import create, reopen
+    from repho.pipeline.recover_search import benchmark_run
     from repho.presets import resolve
 
-    seq = load_sequence(Path(input_path), None, LoadOptions()).sequence
-    if (Path(run_dir) / "config.json").is_file():
-        folder, cfg = reopen(Path(run_dir), checkpoint=None)
-        recover_search(seq, folder, cfg, budget_s=budget_s, render=False, resume=True)
-        return
-    cfg = baseline_config(resolve(preset))
-    folder = create(Path(run_dir), cfg, Path(input_path))
-    recover_search(seq, folder, cfg, budget_s=budget_s, render=False)
+    benchmark_run(input_path, run_dir, budget_s, baseline_config(resolve(preset)))

@@ -42,12 +42,12 @@ from repho.control.start_state import valid_start_state
 from repho.data.sequence import HOISequence
 from repho.errors import RephoError
 from repho.pipeline.recovery_problem import kinematic_check
-from repho.pipeline.run_folder import RunFolder, write_result
+from repho.pipeline.run_folder import RunFolder, store_config, write_result
 from repho.pipeline.run_result import write_run_result
 from repho.pipeline.search_checkpoint import (Fingerprint, RunProgress, SearchCheckpoint, load_search_checkpoint,
                                               run_fingerprint, save_search_checkpoint)
 from repho.pipeline.track import TrackProblem, build_track_problem
-from repho.presets import RunConfig, to_json
+from repho.presets import RunConfig
 from repho.recovery.buffers import to_arrays
 from repho.recovery.plots import close_figure, length_heatmap
 from repho.recovery.result import RecoveryResult, merge_fallback
@@ -204,9 +204,7 @@ def _epoch(recovery: SearchRecovery, deadline: float, phase: Callable[[str], Non
 def set_search_max_epochs(folder: RunFolder, cfg: RunConfig, epochs: int) -> RunConfig:
     """``cfg`` with ``search_recovery.max_epochs = epochs``, stored back into the folder (``--epochs``
     on a resume; the checkpoint's fingerprint leaves it out)."""
-    new = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery, max_epochs=epochs))
-    write_text_atomic(folder.config_path, to_json(new))
-    return new
+    return store_config(folder, dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery, max_epochs=epochs)))
 
 
 def write_outputs(root: Path, problem: TrackProblem, recovery: SearchRecovery, res: RecoveryResult,
@@ -248,18 +246,26 @@ def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Pa
     (``init`` is unused: the sampling tracker learns no policy). No video. ``ablation``:
     :class:`RecoveryConfig` switches to change. A folder that already holds this run is resumed
     (its stored config; ``budget_s`` stays the total)."""
-    from repho.data.loaders.registry import LoadOptions, load_sequence
-    from repho.pipeline.run_folder import create, reopen
     from repho.presets import resolve
 
-    seq = load_sequence(Path(input_path), None, LoadOptions()).sequence
-    if (Path(run_dir) / "config.json").is_file():
-        folder, cfg = reopen(Path(run_dir), checkpoint=None)
-        recover_search(seq, folder, cfg, budget_s=budget_s, render=False, resume=True)
-        return
     cfg = resolve(preset)
     cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery, tracker="sampling"),
                               recovery=cfg.recovery.replace(**ablation))
+    benchmark_run(input_path, run_dir, budget_s, cfg)
+
+
+def benchmark_run(input_path: Path, run_dir: Path, budget_s: float, cfg: RunConfig) -> None:
+    """:func:`recover_search` of ``input_path`` with ``cfg`` in a new run folder ``run_dir``, no video;
+    a folder that already holds the run is resumed with its stored config instead (``budget_s``
+    stays the run's total)."""
+    from repho.data.loaders.registry import LoadOptions, load_sequence
+    from repho.pipeline.run_folder import create, reopen
+
+    seq = load_sequence(Path(input_path), None, LoadOptions()).sequence
+    if (Path(run_dir) / "config.json").is_file():
+        folder, stored = reopen(Path(run_dir), checkpoint=None)
+        recover_search(seq, folder, stored, budget_s=budget_s, render=False, resume=True)
+        return
     folder = create(Path(run_dir), cfg, Path(input_path))
     recover_search(seq, folder, cfg, budget_s=budget_s, render=False)
 

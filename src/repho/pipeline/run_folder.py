@@ -78,10 +78,16 @@ def create(root: Path, cfg: RunConfig, input_path: Path) -> RunFolder:
     if folder.config_path.exists():
         raise input_error(folder.root, None, "already holds a run; pass --resume to continue it or choose another --out")
     folder.root.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(folder.config_path, to_json(cfg))
+    store_config(folder, cfg)
     meta = {"git_commit": git_commit(), "input": str(input_path), "starts": [_start_record()]}
     write_text_atomic(folder.meta_path, json.dumps(meta, indent=2) + "\n")
     return folder
+
+
+def store_config(folder: RunFolder, cfg: RunConfig) -> RunConfig:
+    """Write ``cfg`` as the folder's config.json (atomically); returns it."""
+    write_text_atomic(folder.config_path, to_json(cfg))
+    return cfg
 
 
 def reopen(root: Path, checkpoint: str | None = "checkpoints/last.pt") -> tuple[RunFolder, RunConfig]:

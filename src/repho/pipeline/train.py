@@ -24,7 +24,7 @@ import torch
 from repho.errors import input_error
 from repho.pipeline import run_folder
 from repho.pipeline.problem import TrainingProblem
-from repho.pipeline.run_folder import RunFolder, write_result
+from repho.pipeline.run_folder import RunFolder, store_config, write_result
 from repho.pipeline.run_result import RESULT_NPZ
 from repho.presets import RunConfig, resolve, to_json
 from repho.rl.checkpoint import load_checkpoint, save_checkpoint
@@ -32,7 +32,6 @@ from repho.rl.evaluate import track_from
 from repho.rl.ppo import PPOAgent
 from repho.rl.runner import EpochStats, Progress, Runner
 from repho.rl.samplers import UniformStartSampler
-from repho.utils.atomic import write_text_atomic
 
 POLICY = "policy"
 """Name of the single policy in checkpoints written by ``repho train``."""
@@ -113,9 +112,7 @@ def train(
 
 def set_max_epochs(folder: RunFolder, cfg: RunConfig, epochs: int) -> RunConfig:
     """``cfg`` with ``rl.max_epochs = epochs``, stored back into the folder (``--epochs`` on a resume)."""
-    new = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=epochs))
-    write_text_atomic(folder.config_path, to_json(new))
-    return new
+    return store_config(folder, dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=epochs)))
 
 
 def init_policy_state(path: Path) -> dict[str, Any]:
