@@ -99,7 +99,7 @@ def first_episode_lengths(env, agent, frames: np.ndarray, states: np.ndarray, de
 
 def main() -> None:
     from repho.pipeline.tracking_problem import build_problem
-    from repho.pipeline.train import init_policy_state
+    from repho.pipeline.init_policy import init_policy_state
     from repho.presets import resolve
     from repho.rl.ppo import PPOAgent
 
@@ -115,7 +115,7 @@ def main() -> None:
     cfg = resolve(args.preset)
     problem = build_problem(args.input, None, cfg)
     env = problem.make_env(NUM_ENVS)
-    policy = init_policy_state(args.init)
+    policy = init_policy_state(args.init, cfg)
     ref = problem.reference_states(1)
     rng = np.random.default_rng(0)
     starts = {

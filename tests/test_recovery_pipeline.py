@@ -148,16 +148,19 @@ def test_cli_registers_recover_and_demo():
 
 def test_init_policy_from_train_or_recover_checkpoints(tmp_path):
     from repho.errors import RephoError
-    from repho.pipeline.recover import initial_policy
+    from repho.pipeline.init_policy import init_policy_state
+    from repho.presets import resolve
     from repho.rl.checkpoint import save_checkpoint
+
+    cfg = resolve("cpu")
 
     save_checkpoint(tmp_path / "train.pt", {"policy": {"w": 1}}, {}, {})
     save_checkpoint(tmp_path / "recover.pt", {"forward": {"w": 2}, "backward": {"w": 3}}, {}, {})
     save_checkpoint(tmp_path / "other.pt", {"x": {}}, {}, {})
-    assert initial_policy(tmp_path / "train.pt") == {"w": 1}
-    assert initial_policy(tmp_path / "recover.pt") == {"w": 2}
+    assert init_policy_state(tmp_path / "train.pt", cfg) == {"w": 1}
+    assert init_policy_state(tmp_path / "recover.pt", cfg) == {"w": 2}
     with pytest.raises(RephoError, match="agents"):
-        initial_policy(tmp_path / "other.pt")
+        init_policy_state(tmp_path / "other.pt", cfg)
 
 
 def test_mujoco_adapter_targets_and_time_reversal(run):

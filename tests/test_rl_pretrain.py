@@ -102,3 +102,42 @@ def test_bad_input_is_a_one_line_error(runs, tmp_path, capsys):
     assert "scene/sim" in _error(capsys, ["pretrain", str(track), "--out", str(tmp_path / "c"), "--set", "sim.substeps=4"])
     for name in ("a", "b", "c"):
         assert not (tmp_path / name).exists()  # nothing written for a refused input
+
+
+def test_prior_file_reproduces_its_actions_and_starts_train(runs, tmp_path):
+    from repho.pipeline.init_policy import init_policy_state
+    from repho.pipeline.run_folder import create
+    from repho.pipeline.tracking_problem import build_problem
+    from repho.pipeline.train import train
+    from repho.rl.prior import actor_means, load_prior, policy_spaces
+
+    root, seq, track, out = runs
+    cfg = resolve("cpu", NETS)
+    prior = load_prior(out / "prior.npz")
+    assert prior.meta["spaces"] == json.loads(json.dumps(policy_spaces(cfg)))
+    made = prior.meta["made"]
+    assert made["clips"] == ["ex10.npz"] and made["track_runs"] == ["track"] and made["pairs"] == FRAMES - 1
+    assert "/" not in json.dumps(made["clips"] + made["track_runs"])  # no paths of this machine
+    pairs = json.loads((out / "pretrain.json").read_text())["dagger_rounds"][-1]["pairs_after"]
+    assert prior.check_obs.shape == (min(8, pairs), policy_spaces(cfg)["observation_dim"])
+    np.testing.assert_array_equal(actor_means(prior.policy_state, prior.check_obs, cfg.rl), prior.check_actions)
+    assert 0 < made["float16_action_change_max"] < 1e-2
+    # the checkpoint's policy and the prior differ only by the float16 rounding of the weights
+    ckpt = load_checkpoint(out / "checkpoints" / "last.pt", restore_rng=False)["agents"]["policy"]
+    for name, w in ckpt["actor"].items():
+        np.testing.assert_array_equal(prior.policy_state["actor"][name].numpy(), w.half().float().numpy())
+    zero = resolve("cpu", {**NETS, "rl.num_envs": 2, "rl.horizon": 4, "rl.minibatch_size": 8, "rl.max_epochs": 0})
+    tr = create(tmp_path / "train", zero, seq)
+    train(build_problem(seq, None, zero), tr, zero, init=out / "prior.npz")
+    started = load_checkpoint(tr.last_checkpoint, restore_rng=False)["agents"]["policy"]
+    assert_same_policy(init_policy_state(out / "prior.npz", zero), (started,))
+
+
+def test_a_prior_of_other_spaces_is_refused_in_one_line(runs, tmp_path, capsys):
+    root, seq, track, out = runs
+    err = _error(capsys, ["train", str(seq), "--out", str(tmp_path / "t"), "--init", str(out / "prior.npz"), *NET_SET,
+                          "--set", "task.observation.future_offsets=[1]"])
+    assert "policy spaces differ" in err and "observation" in err
+    assert not (tmp_path / "t").exists()
+    err = _error(capsys, ["train", str(seq), "--out", str(tmp_path / "u"), "--init", str(out / "prior.npz")])
+    assert "policy spaces differ" in err and "networks.actor_hidden" in err

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from repho.cli.output import emit
+from repho.cli.shared_options import INIT_HELP
 
 BODY_HELP = ("Folder of SMPL-H model files (or $REPHO_BODY_MODELS): the human surface becomes the SMPL-H "
              "mesh instead of the humanoid's collision geoms.")
@@ -94,7 +95,7 @@ def register(app: typer.Typer) -> None:
         budget: float = typer.Option(..., "--budget", help="Minutes per (clip, method) run, the same for every method."),
         methods: str = typer.Option("kinematic,baseline,recover", "--methods", help="Comma-separated methods."),
         out: Path = typer.Option(..., "--out", help="Output folder (resumable)."),
-        init: Path = typer.Option(None, "--init", help="Pre-trained policy checkpoint for the learning methods."),
+        init: Path = typer.Option(None, "--init", help="The learning methods' pi_pre. " + INIT_HELP),
         seed: int = typer.Option(0, "--seed", help="Noise seed (clip k uses seed + k)."),
         preset: str = typer.Option("cpu", "--preset", help="Config preset of the learning methods."),
         address: str = typer.Option(None, "--address", help="Ray cluster address (default: a local Ray)."),
@@ -119,7 +120,7 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., "--out", help="Output folder (resumable)."),
         methods: str = typer.Option("recover", "--methods", help="Comma-separated methods."),
         budget: float = typer.Option(60.0, "--budget", help="Minutes per (sequence, method) run."),
-        init: Path = typer.Option(None, "--init", help="Pre-trained policy checkpoint."),
+        init: Path = typer.Option(None, "--init", help=INIT_HELP),
         preset: str = typer.Option("cpu", "--preset", help="Config preset."),
         address: str = typer.Option(None, "--address", help="Ray cluster address (default: a local Ray)."),
         cpus: int = typer.Option(None, "--cpus", help="CPUs of the local Ray instance (default: all)."),

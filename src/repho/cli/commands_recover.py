@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 
 import typer
 
+from repho.cli.shared_options import INIT_HELP
 from repho.errors import RephoError
 from repho.presets import PRESETS, RunConfig, parse_overrides, resolve
 from repho.recovery.config import TRACKERS
@@ -29,7 +30,7 @@ def register(app: typer.Typer) -> None:
         epochs: int = typer.Option(None, "--epochs", help="Epochs to train (default: the preset's rl.max_epochs)."),
         resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its last checkpoint "
                                     "(its stored config; --epochs and --budget-minutes may be given again)."),
-        init: Path = typer.Option(None, "--init", help="Checkpoint whose policy both directions start from."),
+        init: Path = typer.Option(None, "--init", help="Both directions start from this policy. " + INIT_HELP),
         no_adaptive: bool = typer.Option(False, "--no-adaptive-sampling", help="Ablation: traverse RSI only."),
         no_kin_update: bool = typer.Option(False, "--no-kinematic-update", help="Ablation: keep the kinematic input in the buffers and as tracking target."),
         forward_only: bool = typer.Option(False, "--forward-only", help="Ablation: no backward policy, no dual propagation."),
@@ -41,7 +42,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Recover a physically plausible HOI from a noisy kinematic sequence (RePHO, S.3)."""
         from repho.data.loaders.registry import LoadOptions, load_sequence
-        from repho.pipeline.recover import initial_policy, recover
+        from repho.pipeline.init_policy import init_policy_state
+        from repho.pipeline.recover import recover
         from repho.pipeline.recover_search import recover_search, set_search_max_epochs
         from repho.pipeline.recovery_problem import build_recovery_problem
         from repho.pipeline.run_folder import create, reopen, stored_run
@@ -69,7 +71,7 @@ def register(app: typer.Typer) -> None:
             if sampling and init is not None:
                 raise RephoError("--init: the sampling tracker learns no policy; use it with --tracker ppo")
             if init is not None:
-                initial_policy(init)  # a broken or refused --init fails before anything is built or written
+                init_policy_state(init, cfg)  # a broken or refused --init fails before anything is built or written
             if epochs is not None and sampling:
                 cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery,
                                                                                    max_epochs=epochs))

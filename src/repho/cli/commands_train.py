@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from repho.cli.output import emit
+from repho.cli.shared_options import INIT_HELP
 from repho.errors import RephoError
 from repho.presets import PRESETS, parse_overrides, resolve, to_json
 from repho.utils.config_json import to_dict
@@ -38,7 +39,7 @@ def register(app: typer.Typer) -> None:
         preset: str = typer.Option("cpu", "--preset", help=f"One of {', '.join(PRESETS)}."),
         epochs: int = typer.Option(None, "--epochs", help="Train to this many epochs (default rl.max_epochs)."),
         resume: bool = typer.Option(False, "--resume", help="Continue the run in --out from its last checkpoint."),
-        init: Path = typer.Option(None, "--init", help="Start from this checkpoint's policy (pi_pre)."),
+        init: Path = typer.Option(None, "--init", help=INIT_HELP),
         overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
         fmt: str = typer.Option(None, "--format", help="Force the input format."),
         budget_minutes: float = typer.Option(None, "--budget-minutes", help="Stop training after about this long."),
@@ -47,7 +48,8 @@ def register(app: typer.Typer) -> None:
         """Train a PPO tracking policy (baseline RSI) on one sequence; evaluate it from frame 0."""
         from repho.pipeline import run_folder
         from repho.pipeline.tracking_problem import build_problem
-        from repho.pipeline.train import init_policy_state, set_max_epochs, train
+        from repho.pipeline.init_policy import init_policy_state
+        from repho.pipeline.train import set_max_epochs, train
 
         if resume:
             if overrides or init is not None:
@@ -56,12 +58,12 @@ def register(app: typer.Typer) -> None:
             if epochs is not None:
                 cfg = set_max_epochs(folder, cfg, epochs)
         else:
-            if init is not None:
-                init_policy_state(init)  # a broken or refused --init fails before anything is built or written
             values = parse_overrides(overrides)
             if epochs is not None:
                 values["rl.max_epochs"] = epochs
             cfg = resolve(preset, values)
+            if init is not None:
+                init_policy_state(init, cfg)  # a broken or refused --init fails before anything is built or written
             folder = run_folder.create(out, cfg, input_path)
         problem = build_problem(input_path, fmt, cfg)
         budget_s = None if budget_minutes is None else 60.0 * budget_minutes

@@ -10,6 +10,7 @@ short searches and clone a fresh agent on everything. Outputs in the run folder 
 | file | content |
 |---|---|
 | checkpoints/last.pt | agents ``{policy: networks + normaliser}`` (policy only, like ``repho train``'s epoch snapshots): ``repho train --init`` and ``repho recover --tracker ppo --init`` start from it |
+| prior.npz | the same policy as a data-only prior file (:mod:`repho.rl.prior`, float16 networks, its spaces and how it was made): ``--init prior.npz`` |
 | pretrain.json | pairs, held-out action error before / after, clipped share, replay exactness per run, the DAgger rounds, the final policy alone in closed loop from each run's start (frames before an S.6 failure), seconds |
 """
 
@@ -39,12 +40,16 @@ from repho.rl.config import BCConfig, DAggerConfig
 from repho.rl.dagger import Labels, PolicyRollout, label_states, rollout_policy
 from repho.rl.demonstrations import Demonstration, actions_for_targets, reached_hinges, replay_demonstration
 from repho.rl.ppo import PPOAgent
+from repho.rl.prior import actor_means, policy_spaces, save_prior
 from repho.sim.factory import make_backend
 from repho.task.env import TrackingEnv
 from repho.utils.atomic import write_text_atomic
 from repho.utils.config_json import to_dict
 
 PRETRAIN_JSON = "pretrain.json"
+PRIOR_NPZ = "prior.npz"
+CHECK_PAIRS = 8
+"""Demonstration observations stored in prior.npz with the actor's actions on them (its self-check)."""
 INPUT_NPZ = "input.npz"
 
 
@@ -203,9 +208,44 @@ def pretrain(loaded: list[TrackRun], folder: RunFolder, cfg: RunConfig, bc: BCCo
     result["closed_loop"] = closed
     result["track_runs"] = [str(r.root) for r in loaded]
     result["checkpoint"] = str(folder.last_checkpoint)
+    result["prior"] = write_prior(folder.root / PRIOR_NPZ, agent, np.concatenate(obs), loaded, cfg, result)
     result["seconds"] = round(time.perf_counter() - started, 2)
     write_text_atomic(folder.root / PRETRAIN_JSON, json.dumps(result, indent=2) + "\n")
     return result
+
+
+def write_prior(path: Path, agent: PPOAgent, obs: np.ndarray, runs: list[TrackRun], cfg: RunConfig,
+                result: dict[str, Any]) -> dict[str, Any]:
+    """Write the cloned policy as a prior file; returns what prior.npz says of how it was made
+    (clip and run names only, no paths of this machine) plus the float16 rounding's effect."""
+    state = agent.policy_state_dict()
+    pick = np.linspace(0, len(obs) - 1, min(CHECK_PAIRS, len(obs))).round().astype(np.int64)
+    check_obs = obs[pick].astype(np.float32)
+    check_actions = actor_means(state, check_obs, cfg.rl)
+    with torch.no_grad():
+        full = agent.act(agent.normalize(torch.as_tensor(check_obs), update=False), deterministic=True)[2]
+    made = {
+        "preset": cfg.preset,
+        "clips": [input_name(r.root) for r in runs],
+        "track_runs": [r.root.name for r in runs],
+        "demonstration_frames": [[int(r.frames[0]), int(r.frames[-1])] for r in runs],
+        "pairs": result["pairs"],
+        "held_out_action_rmse_after_rad": result["held_out_action_rmse_after_rad"],
+        "dagger_rounds": len(result["dagger_rounds"]),
+        "closed_loop_frames": [c["frames_tracked"] for c in result["closed_loop"]],
+        "float16_action_change_max": float(np.abs(check_actions - full.float().cpu().numpy()).max()),
+    }
+    save_prior(path, state, policy_spaces(cfg), made, check_obs, check_actions)
+    return {"path": str(path), **made}
+
+
+def input_name(root: Path) -> str:
+    """The file name of the input a run folder tracked (its run.json ``input``), or the folder's name
+    for a folder without run.json (made by hand)."""
+    path = root / "run.json"
+    if not path.is_file():
+        return root.name
+    return Path(json.loads(path.read_text())["input"]).name
 
 
 def _clone(obs: list[np.ndarray], actions: list[np.ndarray], returns: list[np.ndarray], cfg: RunConfig,

@@ -40,7 +40,8 @@ import numpy as np
 import torch
 
 from repho.data.sequence import HOISequence, save
-from repho.errors import RephoError, input_error
+from repho.errors import RephoError
+from repho.pipeline.init_policy import init_policy_state
 from repho.pipeline.recovery_problem import EnvFactory, RecoveryProblem, result_task_config
 from repho.pipeline.run_folder import RunFolder, write_result
 from repho.pipeline.run_result import write_run_result
@@ -158,22 +159,12 @@ def build_trainer(make_env: EnvFactory, problem: RecoveryProblem, cfg: RunConfig
     first = envs[1]
     agents = {1: PPOAgent(first.obs_dim, first.action_dim, rl)}
     if init is not None:
-        agents[1].load_state_dict(initial_policy(init), policy_only=True)
+        agents[1].load_state_dict(init_policy_state(init, cfg), policy_only=True)
     if -1 in directions:
         agents[-1] = PPOAgent(first.obs_dim, first.action_dim, rl)
         agents[-1].load_state_dict(agents[1].state_dict(), policy_only=True)
     kin = {d: problem.kinematic_states(d) for d in directions}
     return RecoveryTrainer(envs, infer_envs, agents, kin, rl, rec)
-
-
-def initial_policy(path: Path) -> dict[str, Any]:
-    """pi_pre from a checkpoint: ``policy`` (repho train) or ``forward`` (repho recover), a full
-    ``last.pt`` or a policy-only ``epoch_NNNNN.pt`` snapshot of either."""
-    agents = load_checkpoint(path, restore_rng=False)["agents"]
-    for name in ("policy", "forward"):
-        if name in agents:
-            return agents[name]
-    raise input_error(path, "agents", f"no 'policy' or 'forward' policy (has {sorted(agents)})")
 
 
 def save_trainer(path: Path, trainer: RecoveryTrainer, cfg: RunConfig) -> None:

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from repho.errors import input_error
 from repho.pipeline import run_folder
+from repho.pipeline.init_policy import init_policy_state
 from repho.pipeline.problem import TrainingProblem
 from repho.pipeline.run_folder import RunFolder, store_config, write_result
 from repho.pipeline.run_result import RESULT_NPZ
@@ -35,10 +35,6 @@ from repho.rl.samplers import UniformStartSampler
 
 POLICY = "policy"
 """Name of the single policy in checkpoints written by ``repho train``."""
-
-INIT_POLICIES = (POLICY, "forward")
-"""Policies ``--init`` looks for, in order: a ``repho train`` run's, else a recovery's forward one."""
-
 
 def train(
     problem: TrainingProblem, folder: RunFolder, cfg: RunConfig, resume: bool = False, init: Path | None = None,
@@ -61,7 +57,7 @@ def train(
         runner.load_state_dict(payload["runners"][POLICY])
     else:
         if init is not None:
-            agent.load_state_dict(init_policy_state(init), policy_only=True)
+            agent.load_state_dict(init_policy_state(init, cfg), policy_only=True)
         runner.start()
 
     writer = SummaryWriter(str(folder.tensorboard_dir), purge_step=runner.epoch if resume else None)
@@ -113,16 +109,6 @@ def train(
 def set_max_epochs(folder: RunFolder, cfg: RunConfig, epochs: int) -> RunConfig:
     """``cfg`` with ``rl.max_epochs = epochs``, stored back into the folder (``--epochs`` on a resume)."""
     return store_config(folder, dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, max_epochs=epochs)))
-
-
-def init_policy_state(path: Path) -> dict[str, Any]:
-    """The policy ``--init`` starts from: the first of :data:`INIT_POLICIES` in the checkpoint."""
-    payload = load_checkpoint(path, restore_rng=False)
-    agents = payload["agents"]
-    for name in INIT_POLICIES:
-        if name in agents:
-            return agents[name]
-    raise input_error(path, "agents", f"no {' or '.join(INIT_POLICIES)} policy (has {sorted(agents)})")
 
 
 def _seed(seed: int) -> None:
