@@ -37,11 +37,13 @@ def _sim_like(ref: RefFrames, **changes) -> PhysState:
     return PhysState(**fields)
 
 
-def _terms(sim, ref, contact=None, root_vel=None):
+def _terms(sim, ref, contact=None, root_vel=None, paired=None, points=None):
     e = ref.body_pos.shape[0]
     rv = torch.zeros(e, 3) if root_vel is None else root_vel
     hc = ref.contact.clone() if contact is None else contact
-    return C.state_terms(sim, ref, rv, torch.zeros(e, 3), hc, torch.zeros(e, 153), torch.ones(52))
+    paired = torch.zeros(e, 32, 3) if paired is None else paired
+    points = torch.full((e, 32), -1, dtype=torch.long) if points is None else points
+    return C.state_terms(sim, ref, rv, torch.zeros(e, 3), hc, torch.zeros(e, 153), torch.ones(52), paired, points)
 
 
 def test_every_term_is_zero_on_the_reference_state():
@@ -83,3 +85,19 @@ def test_offset_cost_is_the_weighted_mean_square():
     cfg = CostConfig(offset=2.0)
     off = torch.full((2, 153), 0.1)
     assert torch.allclose(C.offset_cost(off, cfg), torch.full((2,), 0.02))
+
+
+def test_contact_point_term_is_eq10_on_the_labelled_hand_only():
+    from repho.task.reference import HAND_JOINTS
+
+    ref = _ref()  # left hand labelled in contact, right not
+    sim = _sim_like(ref)
+    hands = sim.body_pos[:, list(HAND_JOINTS)]
+    paired = hands.clone()
+    paired[:, 0, 0] += 0.1  # left-hand joint 0 is 10 cm from the point it touched before
+    paired[:, 16, 0] += 0.3  # right-hand joint 0 is 30 cm off, but the right hand is labelled 0
+    points = torch.full((3, 32), -1, dtype=torch.long)
+    points[:, [0, 1, 16]] = 7  # pairs on left joints 0 and 1 (1 is exactly on its point) and right joint 0
+    terms = _terms(sim, ref, paired=paired, points=points)
+    assert torch.allclose(terms["contact_point"], torch.full((3,), 0.01 / 2), atol=1e-6)  # mean over the 2 left pairs
+    assert torch.equal(_terms(sim, ref, paired=paired)["contact_point"], torch.zeros(3))  # no table: no cost

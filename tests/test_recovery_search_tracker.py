@@ -1,5 +1,5 @@
 """SearchTracker's rollout cache: exact continuation of a search the budget cut, and invalidation
-when a target it read changes."""
+when a target or a contact point (the cost's Eq. 10 term) it read changes."""
 
 from __future__ import annotations
 
@@ -83,3 +83,43 @@ def test_its_state_arrays_restore_targets_versions_and_the_still_valid_searches(
     for name in ("frames", "states", "cps", "rewards"):
         np.testing.assert_array_equal(getattr(again.rollout, name), getattr(kept.rollout, name))
     np.testing.assert_array_equal(again.joints, kept.joints)
+
+
+def test_a_contact_table_change_invalidates_only_searches_that_read_it():
+    tracker = _tracker()
+    run = tracker.rollout(0, _start(tracker), 1, 3)  # reads frames 0..10
+    table = tracker.reference.contact_points[0].cpu().numpy().copy()
+    assert (table == -1).all()
+    tracker.set_contact_table(1, table)  # the same table: nothing changed
+    assert tracker.rollout(0, _start(tracker), 1, 3) is run
+    far = table.copy()
+    far[14, :16] = 5  # left hand paired at frame 14 only: not read by that search
+    tracker.set_contact_table(1, far)
+    assert tracker.rollout(0, _start(tracker), 1, 3) is run
+    near = far.copy()
+    near[2, :16] = 5
+    tracker.set_contact_table(1, near)
+    rerun = tracker.rollout(0, _start(tracker), 1, 3)
+    assert rerun is not run and tracker.stats.rollouts == 2
+
+
+def test_the_search_cost_pays_for_hands_away_from_their_contact_points():
+    """Eq. 10 in the search's cost: on frames where the left hand is labelled in contact, pairing its
+    joints with an object point raises the candidates' cost by the term's weight x E^cp, nothing else."""
+    cfg = resolve("cpu")
+    seq = generate_example().slice(60, 70)  # the example's hands are labelled in contact from frame 62
+    scene = build_scene(seq, cfg.scene)
+    ref = build_reference(seq, scene, cfg.task)
+    assert bool(ref.contact[2:, 0].all())
+    sim = make_simulator(make_backend(scene, 2, SimConfig()), scene, ref, cfg.task, TC, cfg.sim.substeps)
+    start = ref.kinematic_states(np.array([0, 0]), 1)
+    offsets = np.zeros((2, 6, 153))
+    plain = sim.run(start, np.zeros((2, 2), dtype=np.int64), 0, 1, offsets, 3)
+    table = np.full((ref.num_frames, 32), -1, dtype=np.int64)
+    table[:, :16] = 0  # every left-hand joint paired with object point 0, at every frame
+    ref.set_contact_points(1, table)
+    paired = sim.run(start, np.zeros((2, 2), dtype=np.int64), 0, 1, offsets, 3)
+    np.testing.assert_array_equal(paired.states, plain.states)  # the cost does not change the physics
+    extra = paired.step_cost - plain.step_cost
+    assert (extra[:, 1:] > 0).all()  # frames 2.. (steps 1, 2) are labelled: the hands are cm from point 0
+    assert (extra < cfg.control.cost.contact_point * 1.0).all()  # E^cp < 1 m^2 here

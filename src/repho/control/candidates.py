@@ -141,8 +141,10 @@ class CandidateSimulator:
             rules["nonfinite"] = T.physics_failed(sim.finite, phys.body_linvel, phys.body_angvel, term.max_body_speed)
             failed = torch.stack(list(rules.values())).any(dim=0)
             hinge_vel = phys.hinge_vel.reshape(e, -1)
+            cp = ref.contact_points_at(f, dirs)
             terms = C.state_terms(phys, rf, phys.body_linvel[:, 0], self.root_velocity[d, reached].expand(e, 3),
-                                  hand_contact, (hinge_vel - prev_hinge_vel) / self.dt, self.masses)
+                                  hand_contact, (hinge_vel - prev_hinge_vel) / self.dt, self.masses,
+                                  ref.paired_points(cp, phys.object_pos, phys.object_rot), cp)
             step = (C.weighted_sum(terms, self.cost) + C.offset_cost(torch.as_tensor(offsets[pad, k]), self.cost)).double()
             step = torch.nan_to_num(step, nan=1e9, posinf=1e9)
             prev_hinge_vel = hinge_vel

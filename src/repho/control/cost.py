@@ -1,11 +1,13 @@
 """The sampling tracker's per-step cost, as pure torch functions batched over E candidates.
 
 The cost is a weighted sum of squared tracking errors (:class:`repho.control.config.CostConfig`):
-the task's own reward errors where they exist (Eq. 2, 5, 6, 9, 11, 12 from
+the task's own reward errors where they exist (Eq. 2, 5, 6, 9, 10, 11, 12 from
 :mod:`repho.task.rewards`) plus what tracking needs on top of them: the pose in the root's own
 frame, root position / orientation / velocity, hands and feet, and the horizontal centre of mass.
 Every term is zero when the simulated state equals the reference (tested), so a candidate's cost
-measures only how far it is from the reference.
+measures only how far it is from the reference; the exception is Eq. 10's contact-point term, which
+measures the hands against the object points of earlier physical contacts (the recovery's contact
+table, docs/recovery.md) and is zero where the table has none (always, in ``repho track``).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ FOOT_JOINT_IDS = tuple(JOINT_NAMES.index(n) for n in ("L_Ankle", "R_Ankle", "L_T
 """Joints of the feet term."""
 
 TERMS = ("pose", "body_rotation", "root_position", "root_rotation", "root_velocity", "hands", "feet", "com",
-         "object_position", "object_rotation", "contact", "hand_object_distance", "acceleration")
+         "object_position", "object_rotation", "contact", "contact_point", "hand_object_distance", "acceleration")
 """Names of the state terms of :func:`state_terms` (each a :class:`CostConfig` weight)."""
 
 
@@ -52,7 +54,8 @@ def centre_of_mass_xy(body_pos: torch.Tensor, masses: torch.Tensor) -> torch.Ten
 
 def state_terms(
     sim: PhysState, ref: RefFrames, sim_root_vel: torch.Tensor, ref_root_vel: torch.Tensor,
-    hand_contact: torch.Tensor, hinge_acc: torch.Tensor, masses: torch.Tensor,
+    hand_contact: torch.Tensor, hinge_acc: torch.Tensor, masses: torch.Tensor, paired_points: torch.Tensor,
+    contact_points: torch.Tensor,
 ) -> dict[str, torch.Tensor]:
     """Unweighted squared errors of one step, each (E,), keys :data:`TERMS`.
 
@@ -63,6 +66,9 @@ def state_terms(
         hand_contact: (E, 2) bool, a hand's sensor reads object contact.
         hinge_acc: (E, 153) finite-difference hinge accelerations of the step.
         masses: (52,) body masses (kg) for the centre of mass.
+        paired_points: (E, 32, 3) world positions, on the simulated object, of the object point
+            paired with each hand joint (Eq. 10; any value where there is no pair).
+        contact_points: (E, 32) int index of that point, -1 for none (the reference's contact table).
     """
     e_theta_o, e_p_o, _ = R.object_errors(sim.object_quat, ref.object_quat, sim.object_pos, ref.object_pos,
                                           sim.object_linvel, ref.object_linvel)
@@ -80,6 +86,7 @@ def state_terms(
         "object_position": e_p_o,
         "object_rotation": e_theta_o,
         "contact": R.hand_contact_error(hand_contact, ref.contact),
+        "contact_point": R.contact_point_error(sim.body_pos[:, hands], paired_points, contact_points, ref.contact),
         "hand_object_distance": R.proximity_error(sim.joint_object_distance[:, hands], ref.distance[:, hands], "mean"),
         "acceleration": hinge_acc.abs().sum(dim=-1),  # Eq. 12
     }

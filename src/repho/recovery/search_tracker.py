@@ -43,7 +43,7 @@ from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
 from repho.recovery.contact_points import contact_points
 from repho.recovery.inference import InferenceRollout
 from repho.recovery.rollout import Rollout
-from repho.task.reference import Reference, Targets
+from repho.task.reference import Reference, Targets, direction_index
 from repho.task.torch_rotations import quat_to_matrix
 from repho.utils.array_dict import from_json_array, json_array, need, prefixed, section
 
@@ -70,7 +70,7 @@ class RolloutCache:
 
     A search is a deterministic function of those and of the targets it read: the frames from its
     start to the farthest window it reached, plus the look-ahead and one frame for the velocity
-    differences. An entry is valid while none of those frames' targets changed since it ran; then
+    differences. An entry is valid while none of those frames' targets or contact points changed since it ran; then
     asking for the same rollout returns it (finished) or continues it exactly where the time
     budget cut it (the search state is resumable, docs/tracking.md)."""
 
@@ -134,9 +134,9 @@ class SearchTracker:
         self.seed = int(seed)
         self.num_frames = reference.num_frames
         self.version = {1: 0, -1: 0}
-        """Per direction, how many times its tracking target changed."""
+        """Per direction, how many times what its search reads (tracking target or contact table) changed."""
         self.changed = {1: np.zeros(self.num_frames, dtype=np.int64), -1: np.zeros(self.num_frames, dtype=np.int64)}
-        """Per direction and frame, the version at which its target last changed (0: the input)."""
+        """Per direction and frame, the version at which its target or contact points last changed (0: never)."""
         self.cache = RolloutCache()
         self.stats = SearchRolloutStats()
         self.on_progress: Callable[[Progress], None] | None = None
@@ -197,8 +197,15 @@ class SearchTracker:
         self.changed[direction][np.asarray(frames, dtype=np.int64)] = self.version[direction]
 
     def set_contact_table(self, direction: int, table: np.ndarray) -> None:
-        """Stored in the reference (the search's cost does not use Eq. 10's contact points)."""
+        """Eq. 10's contact points of ``direction``, in the reference the search's cost reads; the
+        frames whose points changed count as changed targets (a cached search over them is redone)."""
+        before = self.reference.contact_points[int(direction_index(direction))].cpu().numpy().copy()
         self.reference.set_contact_points(direction, table)
+        after = self.reference.contact_points[int(direction_index(direction))].cpu().numpy()
+        frames = np.flatnonzero((before != after).any(axis=1))
+        if len(frames):
+            self.version[direction] += 1
+            self.changed[direction][frames] = self.version[direction]
 
     def time_reversed(self, states: np.ndarray) -> np.ndarray:
         """States with their velocity columns negated."""
