@@ -13,8 +13,9 @@
 
     python bench/bc_closed_loop.py --input ex.npz --out runs/bc --max-frames 60 --dagger-rounds 2 \
         --seeds 6 --label-check 12
+    python bench/bc_closed_loop.py --input ex.npz --out runs/bc --dagger-rounds 2 --label-check 12 --dagger-centred
 
-Writes ``bench_bc.json`` in ``--out`` and prints a table.
+Writes ``bench_bc.json`` (``bench_bc_centred.json`` with ``--dagger-centred``) in ``--out`` and prints it.
 """
 
 from __future__ import annotations
@@ -86,7 +87,7 @@ def seed_sweep(track: Path, preset: str, seeds: int) -> list[dict]:
     return out
 
 
-def label_check(track: Path, preset: str, states: int) -> dict:
+def label_check(track: Path, preset: str, states: int, centred: bool = False) -> dict:
     """RMS (rad) of DAgger label - demonstrated action and of policy - demonstrated action at the
     first ``states`` states of the seed-0 BC policy's rollout, with their largest qpos deviation
     from the demonstration's states (m or rad)."""
@@ -111,7 +112,7 @@ def label_check(track: Path, preset: str, states: int) -> dict:
     try:
         roll = rollout_policy(env, agent, run.states[0], int(run.frames[0]), run.direction, states)
         sim = make_simulator(backend, problem.scene, problem.reference, cfg.task, cfg.control, cfg.sim.substeps)
-        labels = label_states(SamplingTracker(sim, cfg.control), env, roll, cfg.rl.gamma, DAggerConfig(max_steps=states))
+        labels = label_states(SamplingTracker(sim, cfg.control), env, roll, cfg.rl.gamma, DAggerConfig(max_steps=states, centre_on_policy=centred))
     finally:
         env.backend.close()
         backend.close()
@@ -148,6 +149,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0, help="tracker seed")
     parser.add_argument("--seeds", type=int, default=0, help="BC-alone seed sweep of this many seeds")
     parser.add_argument("--label-check", type=int, default=0, help="compare DAgger labels on this many states")
+    parser.add_argument("--dagger-centred", action="store_true",
+                        help="label searches centred on the policy's action (repho pretrain --dagger-centred)")
     args = parser.parse_args()
 
     from repho.cli.main import main as repho
@@ -160,11 +163,12 @@ def main() -> None:
                   "--preset", args.preset, "--seed", str(args.seed)]) != 0:
             raise SystemExit("repho track failed")
     track_s = time.perf_counter() - started
-    pre = args.out / f"pretrain_dagger{args.dagger_rounds}"
+    pre = args.out / f"pretrain_dagger{args.dagger_rounds}{'_centred' if args.dagger_centred else ''}"
     if not (pre / "pretrain.json").is_file():
         extra = [] if args.epochs is None else ["--epochs", str(args.epochs)]
         if repho(["pretrain", str(track), "--out", str(pre), "--preset", args.preset,
-                  "--dagger-rounds", str(args.dagger_rounds), *extra]) != 0:
+                  "--dagger-rounds", str(args.dagger_rounds), *extra,
+                  *(["--dagger-centred"] if args.dagger_centred else [])]) != 0:
             raise SystemExit("repho pretrain failed")
     rep = json.loads((pre / "pretrain.json").read_text())
     info = json.loads((track / "track.json").read_text())
@@ -194,8 +198,10 @@ def main() -> None:
     if args.seeds:
         result["bc_seed_sweep"] = seed_sweep(track, args.preset, args.seeds)
     if args.label_check:
-        result["label_check"] = label_check(track, args.preset, args.label_check)
-    (args.out / "bench_bc.json").write_text(json.dumps(result, indent=2) + "\n")
+        result["label_check"] = label_check(track, args.preset, args.label_check, args.dagger_centred)
+    result["dagger_centred"] = args.dagger_centred
+    name = "bench_bc_centred.json" if args.dagger_centred else "bench_bc.json"
+    (args.out / name).write_text(json.dumps(result, indent=2) + "\n")
     print(json.dumps(result, indent=2))
 
 

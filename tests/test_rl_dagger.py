@@ -66,3 +66,39 @@ def test_a_dagger_round_adds_labelled_pairs():
     finally:
         env.backend.close()
         search_backend.close()
+
+
+def test_a_label_search_centred_on_the_policy_keeps_its_action_when_it_samples_nothing_else():
+    """With every offset sigma 0 all candidates are the start plan: a search centred on the policy
+    (``centre_on_policy``) labels each state with the policy's own action; one centred on the
+    reference labels it with the reference's targets (action 0 in the relative mode)."""
+    from repho.control.config import OffsetSigmas
+    from repho.control.state_io import search_state_from_arrays, search_state_arrays
+    from repho.rl.dagger import policy_plan
+
+    cfg = resolve("cpu")
+    seq = generate_example().slice(0, FRAMES)
+    scene = build_scene(seq, cfg.scene)
+    ref = build_reference(seq, scene, cfg.task)
+    env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, cfg.task)
+    still = dataclasses.replace(SMALL, samples=4, elites=2, rounds=1, sigmas=OffsetSigmas(0, 0, 0, 0, 0, 0, 0))
+    search_backend = make_backend(scene, still.samples, cfg.sim)
+    try:
+        torch.manual_seed(0)
+        rl = dataclasses.replace(cfg.rl, actor_hidden=(16,), critic_hidden=(16,), actor_output_gain=8.0)
+        agent = PPOAgent(env.obs_dim, env.action_dim, rl)
+        rollout = rollout_policy(env, agent, ref.kinematic_states(np.array([0]), 1)[0], 0, 1, max_steps=4)
+        assert np.abs(rollout.actions).max() > 0.05  # the policy does act (a visible offset)
+        tracker = SamplingTracker(make_simulator(search_backend, scene, ref, cfg.task, still, cfg.sim.substeps), still)
+        plan = policy_plan(tracker, env, rollout, 1)
+        searched = new_search(rollout.states[1], 1, FRAMES - 1, 1, 0, plan)
+        np.testing.assert_array_equal(search_state_from_arrays(search_state_arrays(searched), "<t>").start_plan, plan)
+        centred = label_states(tracker, env, rollout, rl.gamma, DAggerConfig(search_frames=3, centre_on_policy=True))
+        plain = label_states(tracker, env, rollout, rl.gamma, DAggerConfig(search_frames=3))
+        assert len(centred.index) >= 2 and len(plain.index) >= 2
+        applied = np.clip(rollout.actions[centred.index], -cfg.task.action.clip, cfg.task.action.clip)
+        np.testing.assert_allclose(centred.actions, applied, atol=1e-9)  # the action the env applies
+        np.testing.assert_allclose(plain.actions, 0.0, atol=1e-9)  # no load feed-forward on these frames
+    finally:
+        env.backend.close()
+        search_backend.close()

@@ -24,6 +24,7 @@ def register(app: typer.Typer) -> None:
         preset: str = typer.Option("cpu", "--preset", help=f"One of {', '.join(PRESETS)} (the preset the runs were tracked with and `repho train` will use)."),
         epochs: int = typer.Option(None, "--epochs", min=0, help="Cloning passes over the pairs (default: the preset's bc.epochs)."),
         dagger_rounds: int = typer.Option(0, "--dagger-rounds", min=0, help="DAgger rounds after cloning: roll the policy out, label its states with short searches (control.* config), clone again."),
+        dagger_centred: bool = typer.Option(False, "--dagger-centred", help="Centre each DAgger label search on the policy's own action (a label corrects it) instead of on the reference's targets."),
         overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
         as_json: bool = typer.Option(False, "--json", help="Print pretrain.json."),
     ) -> None:
@@ -39,7 +40,8 @@ def register(app: typer.Typer) -> None:
         runs = [load_track_run(path) for path in track_runs]
         check_runs(runs, cfg)  # a bad run fails before the folder is created
         folder = create(out, cfg, track_runs[0])
-        result = pretrain(runs, folder, cfg, bc, dagger_rounds, getattr(DAggerConfig, preset)())
+        dagger = dataclasses.replace(getattr(DAggerConfig, preset)(), centre_on_policy=dagger_centred)
+        result = pretrain(runs, folder, cfg, bc, dagger_rounds, dagger)
         emit({"run": str(folder.root), **result}, as_json, [
             f"run: {folder.root}",
             f"pairs: {result['pairs']} ({result['pairs_held_out']} held out), "

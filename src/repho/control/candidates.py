@@ -77,6 +77,15 @@ class CandidateSimulator:
         velocities of the cost are derived from them."""
         self.root_velocity = root_velocity_table(self.reference)
 
+    def nominal_targets(self, reached: int, direction: int) -> np.ndarray:
+        """(153,) float64 PD targets of a zero offset on the step that reaches frame ``reached``:
+        the reference's hinges there, plus the load feed-forward (a candidate's targets are these
+        plus its offsets)."""
+        nominal = self.reference.hinge[int(direction_index(direction)), reached].reshape(-1).double().numpy()
+        if self.target_bias is not None:
+            nominal = nominal + self.target_bias[reached]
+        return nominal
+
     def run(self, states: np.ndarray, counters: np.ndarray, frame: int, direction: int,
             offsets: np.ndarray, window: int) -> BatchOutcome:
         """Simulate n <= capacity candidates.
@@ -125,10 +134,7 @@ class CandidateSimulator:
         for k in range(horizon):
             reached = frame + direction * (k + 1)
             f = torch.full((e,), reached, dtype=torch.long)
-            nominal = ref.hinge[d, reached].reshape(1, -1).double().numpy()
-            if self.target_bias is not None:
-                nominal = nominal + self.target_bias[reached]
-            targets = nominal + offsets[pad, k]
+            targets = self.nominal_targets(reached, direction)[None] + offsets[pad, k]
             self.backend.step(targets)
             sim = self.backend.frame()
             phys = phys_state_from_frame(sim, ref.field)

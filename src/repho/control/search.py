@@ -102,6 +102,10 @@ class SearchState:
     failed_by: tuple[str, ...] = ()
     """When it gave up: the S.6 rules (and ``nonfinite``) that killed the last window's candidates,
     most frequent first; () otherwise."""
+    start_plan: np.ndarray | None = None
+    """(knots, 153) PD-target offset knots the first window's candidates are drawn around (and the
+    start elite's unperturbed candidate follows); None = zeros, the reference's own targets. A
+    DAgger label search starts from the policy's own action this way (rl/dagger.py)."""
 
     @property
     def frame(self) -> int:
@@ -153,15 +157,17 @@ class _Pool:
         return int(self.cost.shape[0])
 
 
-def new_search(start_state: np.ndarray, start_frame: int, end_frame: int, direction: int, seed: int) -> SearchState:
-    """A search at its start: one elite, the start state."""
+def new_search(start_state: np.ndarray, start_frame: int, end_frame: int, direction: int, seed: int,
+               start_plan: np.ndarray | None = None) -> SearchState:
+    """A search at its start: one elite, the start state (``start_plan``: :attr:`SearchState.start_plan`)."""
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction}")
     if (end_frame - start_frame) * direction < 0:
         raise ValueError(f"end frame {end_frame} lies behind start frame {start_frame} for direction {direction}")
     return SearchState(direction=direction, start_frame=int(start_frame), end_frame=int(end_frame),
                        start_state=np.asarray(start_state, dtype=np.float64).copy(), seed=int(seed),
-                       stack=[Boundary(int(start_frame), [START])])
+                       stack=[Boundary(int(start_frame), [START])],
+                       start_plan=None if start_plan is None else np.asarray(start_plan, dtype=np.float64).copy())
 
 
 class SamplingTracker:
@@ -258,8 +264,11 @@ class SamplingTracker:
         horizon = min(cfg.horizon, remaining)
         weights = interpolation_matrix(cfg.knots, horizon)
         elite_states, elite_counters, elite_nodes = self._elites(state, boundary)
+        start = np.zeros((cfg.knots, self.sigma.size)) if state.start_plan is None else state.start_plan
+        if start.shape != (cfg.knots, self.sigma.size):
+            raise ValueError(f"start plan of shape {start.shape}, expected ({cfg.knots}, {self.sigma.size})")
         warm = np.stack([
-            np.zeros((cfg.knots, self.sigma.size)) if node is None
+            start if node is None
             else shifted_mean(node.knots[None], interpolation_matrix(cfg.knots, node.horizon), node.states.shape[0],
                               weights)[0]
             for node in elite_nodes

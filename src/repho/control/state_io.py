@@ -53,6 +53,7 @@ def search_state_arrays(state: SearchState) -> dict[str, np.ndarray]:
         "visit_frame": np.array(sorted(state.visits), dtype=np.int64),
         "visit_count": np.array([state.visits[f] for f in sorted(state.visits)], dtype=np.int64),
         "start_state": state.start_state,
+        "start_plan": np.zeros((0, 153)) if state.start_plan is None else state.start_plan,
     }
 
 
@@ -110,4 +111,13 @@ def _search_state(data: Mapping[str, np.ndarray], meta: dict) -> SearchState:
         backtracks=int(meta["backtracks"]), stopped=str(meta["stopped"]), control_steps=int(meta["control_steps"]),
         physics_steps=int(meta["physics_steps"]), seconds=float(meta["seconds"]), windows=int(meta["windows"]),
         failed_by=tuple(str(r) for r in meta["failed_by"]),
+        start_plan=_start_plan(data),
     )
+
+
+def _start_plan(data: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    """The saved start plan; None when it is empty or the file predates start plans (written
+    before the key existed: those searches all started from the zero plan)."""
+    if "start_plan" not in data or data["start_plan"].shape[0] == 0:
+        return None
+    return data["start_plan"].copy()

@@ -231,6 +231,10 @@ class DAggerConfig:
     the rest only makes the search look past one step). 3 = one window of the default tracker."""
     seed: int = 0
     """Seed of the labelling searches (search k uses seed + k)."""
+    centre_on_policy: bool = False
+    """Draw each labelling search's first window around the policy's own action at that state
+    (:func:`repho.rl.dagger.policy_plan`), so a label is a correction of it; False draws around the
+    reference's targets, as the demonstrations' search did (docs/learning.md measures both)."""
 
     def __post_init__(self) -> None:
         if self.max_steps < 1 or self.label_every < 1 or self.search_frames < 1:

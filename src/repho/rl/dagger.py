@@ -22,6 +22,7 @@ from repho.rl.bc import discounted_returns
 from repho.rl.config import DAggerConfig
 from repho.rl.demonstrations import actions_for_targets, reached_hinges
 from repho.rl.ppo import PPOAgent
+from repho.task.actions import pd_targets
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,6 +31,8 @@ class PolicyRollout:
 
     obs: np.ndarray
     """(m, obs_dim) float32 observation before each step."""
+    actions: np.ndarray
+    """(m, A) the policy's (mean) action at each step."""
     states: np.ndarray
     """(m, S) state before each step (the start state first)."""
     frames: np.ndarray
@@ -55,7 +58,7 @@ def rollout_policy(env, agent: PPOAgent, start_state: np.ndarray, start_frame: i
         raise ValueError(f"rollout_policy needs a 1-env env, got {env.num_envs}")
     current = env.reset(np.array([0]), np.array([start_frame]), np.asarray(start_state, np.float64)[None], direction)
     state = env.backend.get_state(np.array([0]))[0]
-    obs, states, frames, rewards, terminated = [], [], [], [], []
+    obs, actions, states, frames, rewards, terminated = [], [], [], [], [], []
     frame, causes = int(start_frame), ()
     for _ in range(max_steps):
         obs.append(current[0].cpu().numpy().copy())
@@ -63,6 +66,7 @@ def rollout_policy(env, agent: PPOAgent, start_state: np.ndarray, start_frame: i
         frames.append(frame)
         with torch.no_grad():
             action, _, _ = agent.act(agent.normalize(current, update=False), deterministic=True)
+        actions.append(action[0].cpu().numpy().astype(np.float64))
         out = env.step(action)
         current, state, frame = out.obs, out.info["state"][0].copy(), int(out.info["frame"][0])
         rewards.append(float(out.reward[0]))
@@ -72,8 +76,19 @@ def rollout_policy(env, agent: PPOAgent, start_state: np.ndarray, start_frame: i
                 causes = tuple(k for k, v in out.info["termination"].items() if bool(v[0]))
             break
     m = len(obs)
-    return PolicyRollout(np.stack(obs), np.stack(states), np.asarray(frames), np.asarray(rewards),
+    return PolicyRollout(np.stack(obs), np.stack(actions), np.stack(states), np.asarray(frames), np.asarray(rewards),
                          np.asarray(terminated), int(direction), m - int(terminated[-1]), causes)
+
+
+def policy_plan(tracker: SamplingTracker, env, rollout: PolicyRollout, k: int) -> np.ndarray:
+    """(knots, 153) a constant search plan that repeats the policy's own PD target at step ``k`` of
+    ``rollout`` (as an offset from the search's nominal targets): a label search centred on it
+    keeps the policy's action unless it finds a better one (its unperturbed candidate is this plan)."""
+    reached = int(rollout.frames[k]) + rollout.direction
+    nxt = reached_hinges(env, np.array([reached]), rollout.direction).double()
+    target = pd_targets(torch.as_tensor(rollout.actions[k:k + 1], dtype=torch.float64), nxt, env.cfg.action)
+    offset = target[0].numpy() - tracker.sim.nominal_targets(reached, rollout.direction)
+    return np.repeat(offset[None], tracker.cfg.knots, axis=0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,7 +123,8 @@ def label_states(tracker: SamplingTracker, env, rollout: PolicyRollout, gamma: f
         if rollout.frames[k] == last:
             continue
         tried += 1
-        search = new_search(rollout.states[k], int(rollout.frames[k]), last, rollout.direction, cfg.seed + k)
+        plan = policy_plan(tracker, env, rollout, k) if cfg.centre_on_policy else None
+        search = new_search(rollout.states[k], int(rollout.frames[k]), last, rollout.direction, cfg.seed + k, plan)
         result = result_of(tracker.run(search, max_frames=cfg.search_frames))
         if result.targets.shape[0]:
             index.append(k)
