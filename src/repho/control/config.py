@@ -70,8 +70,10 @@ class CostConfig:
     """Eq. 9 (E_c): per hand whose reference label is 1 and whose sensor reads no object contact."""
     contact_point: float = 50.0
     """Eq. 10 (E^cp): hand joints against the object points they touched in earlier physical
-    rollouts (the recovery's contact table), mean squared distance (m^2), the weight of the hands
-    term; zero where the table has no pair (``repho track``)."""
+    rollouts (the recovery's contact table), mean squared distance (m^2); zero where the table has
+    no pair (``repho track``, and a recovery's first epoch). 50 = the hands term's weight (same
+    units), not tuned: the one A/B (noisy table, 7 minutes, 0 against 50) ended after its first
+    epoch, before any table existed, so both runs were identical (docs/recovery.md)."""
     hand_object_distance: float = 100.0
     """Eq. 11 (E_d) over the 32 hand joints: (d - d_hat)^2 of the distances to the object
     surface, mean (m^2): keeps the hands on the object where the reference holds it."""
