@@ -75,7 +75,7 @@ class Pose:
 def reference_pose(frame: int) -> tuple[str, Pose]:
     """The example scene's MJCF and its reference state at ``frame``."""
     cfg = resolve("cpu")
-    seq = clip("example", cfg)
+    seq = clip("example", cfg, [])
     scene = build_scene(seq, cfg.scene)
     model, data = scene.model, mujoco.MjData(scene.model)
     data.qpos[:] = reference_states(seq, StateLayout.from_scene(scene)).qpos[frame]

@@ -40,6 +40,7 @@ Clip names: ``example`` (the built-in example) or an OMOMO_retarget clip in ../s
 from __future__ import annotations
 
 import argparse
+import ast
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -59,11 +60,13 @@ SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "interact" / 
 WRISTS = ("L_Wrist", "R_Wrist")
 
 
-def clip(name: str, cfg: RunConfig) -> HOISequence:
-    """The clip, resampled to the preset's control rate."""
-    from repho.data.example import generate_example
+def clip(name: str, cfg: RunConfig, example: list[str]) -> HOISequence:
+    """The clip, resampled to the preset's control rate; ``example``: ``ExampleConfig`` KEY=VALUE
+    items (Python literals) for the built-in example."""
+    from repho.data.example import ExampleConfig, generate_example
 
-    seq = generate_example() if name == "example" else load_sequence(SHARED / f"{name}.pt", None,
+    fields = {k: ast.literal_eval(v) for k, v in (item.split("=", 1) for item in example)}
+    seq = generate_example(ExampleConfig(**fields)) if name == "example" else load_sequence(SHARED / f"{name}.pt", None,
                                                                       LoadOptions()).sequence
     return for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps)[0]
 
@@ -195,10 +198,12 @@ def main() -> None:
     ap.add_argument("--root", choices=("welded", "overwritten"), default="welded",
                     help="pelvis welded to a mocap body on the reference, or its free joint overwritten")
     ap.add_argument("--set", action="append", default=[], help="config override KEY=VALUE (as repho --set)")
+    ap.add_argument("--example", action="append", default=[],
+                    help="ExampleConfig field KEY=VALUE (a Python literal) for --clip example, repeatable")
     args = ap.parse_args()
 
     cfg = resolve(args.preset, parse_overrides(args.set))
-    seq = clip(args.clip, cfg)
+    seq = clip(args.clip, cfg, args.example)
     scene = build_scene(seq, cfg.scene)
     if args.root == "welded":
         scene = welded_scene(scene)
@@ -224,7 +229,7 @@ def main() -> None:
     rq, rd, oq = scene.root_qpos, scene.root_dof, scene.object_qpos
     wrists = [model.body(n).id for n in WRISTS]
     sub = cfg.sim.substeps
-    drop = []
+    drop, off, turn = [], [], []
     target = model.body_mocapid[model.body(ROOT_TARGET).id] if args.root == "welded" else -1
     if target >= 0:
         data.mocap_pos[target] = ref.qpos[args.frame, rq:rq + 3]
@@ -245,15 +250,21 @@ def main() -> None:
         at_ref.qpos[:] = ref.qpos[t]
         mujoco.mj_kinematics(model, at_ref)
         drop.append(ref.qpos[t, oq + 2] - data.qpos[oq + 2])
+        off.append(np.linalg.norm(ref.qpos[t, oq:oq + 3] - data.qpos[oq:oq + 3]))
+        dq = np.zeros(3)
+        mujoco.mju_subQuat(dq, data.qpos[oq + 3:oq + 7], ref.qpos[t, oq + 3:oq + 7])
+        turn.append(np.rad2deg(np.linalg.norm(dq)))
         if (step - args.frame) % args.every == 1 or args.every == 1:
             wrist = [100 * np.linalg.norm(data.xpos[w] - at_ref.xpos[w]) for w in wrists]
             forces = {k: round(v) for k, v in hand_forces(model, data, scene.object_body).items()}
             root = 100 * np.linalg.norm(data.qpos[rq:rq + 3] - ref.qpos[t, rq:rq + 3])
             print(f"frame {step}: contact {contact[t].astype(int)} object z {data.qpos[oq + 2]:.2f} m "
-                  f"(ref {ref.qpos[t, oq + 2]:.2f}), root error {root:.1f} cm, "
+                  f"(ref {ref.qpos[t, oq + 2]:.2f}), off {100 * off[-1]:.1f} cm, turn {turn[-1]:.0f} deg, root error {root:.1f} cm, "
                   f"wrist error {wrist[0]:.1f} / {wrist[1]:.1f} cm, "
                   f"normal force N {forces}")
-    print(f"object below the reference: mean {100 * np.mean(drop):.1f} cm, last {100 * drop[-1]:.1f} cm")
+    print(f"object below the reference: mean {100 * np.mean(drop):.1f} cm, last {100 * drop[-1]:.1f} cm; "
+          f"from the reference (3D): mean {100 * np.mean(off):.1f} cm, last {100 * off[-1]:.1f} cm; "
+          f"turned at most {max(turn):.0f} deg")
 
 
 if __name__ == "__main__":
