@@ -105,6 +105,14 @@ class InScene:
     """(T, 3) centre of mass of the humanoid."""
     feet_x: np.ndarray
     """(T, 2) rearmost and foremost x of the foot and toe geoms (flat feet: world-aligned boxes)."""
+    palm_centre: np.ndarray
+    """(T, 2, 3) centre of the left and right palm box geoms."""
+    palm_normal: np.ndarray
+    """(T, 2, 3) unit normal of each palm box's palm-side face (the wrist body's -z axis)."""
+    box_com: np.ndarray
+    """(T, 3) centre of mass of the box."""
+    margin: float
+    """Contact margin of a palm-box pair (MuJoCo takes the larger geom margin): the rest offset."""
 
 
 @pytest.fixture(scope="module")
@@ -119,6 +127,10 @@ def in_scene(seq):
     dist = np.empty((seq.num_frames, len(human)))
     com = np.empty((seq.num_frames, 3))
     feet_x = np.empty((seq.num_frames, 2))
+    palms = [model.body(n).geomadr[0] for n in ("L_Wrist", "R_Wrist")]
+    palm_centre = np.empty((seq.num_frames, 2, 3))
+    palm_normal = np.empty((seq.num_frames, 2, 3))
+    box_com = np.empty((seq.num_frames, 3))
     fromto = np.zeros(6)
     for k in range(seq.num_frames):
         data.qpos[:] = qpos[k]
@@ -130,8 +142,12 @@ def in_scene(seq):
         x = data.geom_xpos[feet, 0]
         half = model.geom_size[feet, 0]
         feet_x[k] = (x - half).min(), (x + half).max()
+        palm_centre[k] = data.geom_xpos[palms]
+        palm_normal[k] = -data.geom_xmat[palms].reshape(2, 3, 3)[:, :, 2]
+        box_com[k] = data.xipos[scene.object_body]
     names = [model.body(model.geom_bodyid[h]).name for h in human]
-    return InScene(scene, dist, names, com, feet_x)
+    margin = float(max(model.geom_margin[palms].max(), model.geom_margin[box].max()))
+    return InScene(scene, dist, names, com, feet_x, palm_centre, palm_normal, box_com, margin)
 
 
 def test_no_humanoid_geom_inside_the_box_on_any_frame(seq, in_scene):
@@ -179,3 +195,36 @@ def test_centre_of_mass_over_the_feet_while_both_feet_are_down(seq, in_scene):
     before_heels = com_x[both_down] - in_scene.feet_x[both_down, 0]
     # Statically balanced with a margin (the lift's accelerations shift the pressure centre a little).
     assert behind_toes.min() > 0.03 and before_heels.min() > 0.03
+
+
+GRIP_LINE_TOLERANCE = 0.01
+"""How far (m) the palm-to-palm line may pass from the box's centre of mass (issue #14: "within
+about 1 cm"); further away, gravity twists the box about that line and the soft friction lets it turn."""
+PALM_TILT_TOLERANCE = np.deg2rad(2.0)
+"""How far (rad) a palm's face may tilt from the box face it holds: flat on it."""
+ARM_BODIES = ("Thorax", "Shoulder", "Elbow", "Wrist", "Index", "Middle", "Pinky", "Ring", "Thumb")
+"""Body name parts (after ``L_`` / ``R_``) of the collar, arm and hand segments."""
+
+
+def test_grip_line_through_the_box_centre_and_palms_flat_on_the_faces(seq, in_scene):
+    held = seq.contact[:, 0]
+    a, b = in_scene.palm_centre[held, 0], in_scene.palm_centre[held, 1]
+    u = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+    r = in_scene.box_com[held] - a
+    off_line = np.linalg.norm(r - np.sum(r * u, axis=1, keepdims=True) * u, axis=1)
+    assert off_line.max() < GRIP_LINE_TOLERANCE, f"grip line {100 * off_line.max():.1f} cm from the box centre"
+    # Each palm faces its side face (left hand on the +y face, right hand on the -y face).
+    face_normal = seq.object_rot[held][:, :, 1]  # the box's y axis, world frame
+    for side, sign in ((0, -1.0), (1, 1.0)):
+        cos = np.sum(in_scene.palm_normal[held, side] * sign * face_normal, axis=1)
+        assert cos.min() > np.cos(PALM_TILT_TOLERANCE)
+
+
+def test_palms_within_the_rest_offset_and_no_arm_geom_inside_the_box_while_holding(seq, in_scene):
+    held = seq.contact[:, 0]
+    arm = [i for i, n in enumerate(in_scene.names) if n[:2] in ("L_", "R_") and n[2:].rstrip("123") in ARM_BODIES]
+    palms = [i for i, n in enumerate(in_scene.names) if n in ("L_Wrist", "R_Wrist")]
+    dist = in_scene.dist[held]
+    frame, geom = np.unravel_index(int(dist[:, arm].argmin()), dist[:, arm].shape)
+    assert dist[:, arm].min() > 0.0, f"{in_scene.names[arm[geom]]} {-1000 * dist[frame, arm[geom]]:.1f} mm inside"
+    assert dist[:, palms].max() < in_scene.margin  # the palms touch: inside the contact margin
