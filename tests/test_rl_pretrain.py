@@ -141,3 +141,20 @@ def test_a_prior_of_other_spaces_is_refused_in_one_line(runs, tmp_path, capsys):
     assert not (tmp_path / "t").exists()
     err = _error(capsys, ["train", str(seq), "--out", str(tmp_path / "u"), "--init", str(out / "prior.npz")])
     assert "policy spaces differ" in err and "networks.actor_hidden" in err
+
+
+def test_a_track_run_of_an_earlier_config_pretrains_when_its_physics_matches(runs, tmp_path, capsys):
+    import shutil
+
+    root, seq, track, out = runs
+    old = tmp_path / "old_track"
+    shutil.copytree(track, old)
+    cfg = json.loads((old / "config.json").read_text())
+    del cfg["control"]["cost"]["contact_point"]  # a key added after the run was made
+    del cfg["search_recovery"]["restart_min_length"]
+    (old / "config.json").write_text(json.dumps(cfg))
+    assert main(["pretrain", str(old), "--out", str(tmp_path / "p"), "--epochs", "2", *NET_SET]) == 0
+    del cfg["scene"]["friction"]  # but the physics must be complete: its controls replay only in it
+    (old / "config.json").write_text(json.dumps(cfg))
+    err = _error(capsys, ["pretrain", str(old), "--out", str(tmp_path / "q"), *NET_SET])
+    assert "scene" in err and "missing keys" in err and "friction" in err

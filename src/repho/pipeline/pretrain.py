@@ -33,7 +33,8 @@ from repho.errors import RephoError, input_error
 from repho.pipeline.run_folder import RunFolder
 from repho.pipeline.track import CONTROLS_NPZ, CONTROLS_SCHEMA, TrackProblem, build_track_problem
 from repho.pipeline.train import POLICY
-from repho.presets import RunConfig, from_json, to_json
+from repho.assets.config import SceneConfig
+from repho.presets import SCHEMA, RunConfig, to_json
 from repho.rl.bc import BCReport, behaviour_clone, demonstration_returns
 from repho.rl.checkpoint import save_checkpoint
 from repho.rl.config import BCConfig, DAggerConfig
@@ -44,7 +45,8 @@ from repho.rl.prior import actor_means, policy_spaces, save_prior
 from repho.sim.factory import make_backend
 from repho.task.env import TrackingEnv
 from repho.utils.atomic import write_text_atomic
-from repho.utils.config_json import to_dict
+from repho.sim.config import SimConfig
+from repho.utils.config_json import from_dict, to_dict
 
 PRETRAIN_JSON = "pretrain.json"
 PRIOR_NPZ = "prior.npz"
@@ -61,8 +63,10 @@ class TrackRun:
     """The run folder."""
     sequence: HOISequence
     """Its ``input.npz``: the input at the control rate, as it was tracked."""
-    config: RunConfig
-    """Its ``config.json``."""
+    scene: SceneConfig
+    """The ``scene`` section of its ``config.json`` (what the replay depends on, with ``sim``)."""
+    sim: SimConfig
+    """The ``sim`` section of its ``config.json``."""
     targets: np.ndarray
     """(n - 1, 153) float64 PD targets of every control step."""
     states: np.ndarray
@@ -100,15 +104,32 @@ def load_track_run(root: Path) -> TrackRun:
                                            "do not fit (n - 1, 153), (n, S), (n,) with n >= 2")
     if direction not in (1, -1) or np.any(np.diff(frames) != direction):
         raise input_error(path, "frames", f"do not advance by the direction ({direction}) each step")
-    config = from_json((root / "config.json").read_text(), str(root / "config.json"))
-    return TrackRun(root, load(root / INPUT_NPZ), config, targets, states, frames, direction)
+    scene, sim = physics_sections(root / "config.json")
+    return TrackRun(root, load(root / INPUT_NPZ), scene, sim, targets, states, frames, direction)
+
+
+def physics_sections(path: Path) -> tuple[SceneConfig, SimConfig]:
+    """The ``scene`` and ``sim`` sections of a run's config.json, each read strictly. The other
+    sections are not read, so a track run written by an earlier repho, whose other sections lack
+    keys added since, still pretrains when its physics is this preset's."""
+    where = str(path)
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise input_error(path, None, f"not JSON ({exc})") from None
+    if not isinstance(data, dict) or "schema" not in data or data["schema"] != SCHEMA:
+        raise input_error(path, "schema", f"expected {SCHEMA!r}")
+    for key in ("scene", "sim"):
+        if key not in data:
+            raise input_error(path, key, "missing")
+    return from_dict(SceneConfig, data["scene"], f"{where}.scene"), from_dict(SimConfig, data["sim"], f"{where}.sim")
 
 
 def check_same_physics(run: TrackRun, cfg: RunConfig) -> None:
     """The run was simulated with the scene and physics of ``cfg`` (thread settings aside: the
     backend is bit-exact for any); otherwise its controls do not replay."""
     ignore = {"num_threads": cfg.sim.num_threads, "persistent": cfg.sim.persistent}
-    if run.config.scene != cfg.scene or dataclasses.replace(run.config.sim, **ignore) != cfg.sim:
+    if run.scene != cfg.scene or dataclasses.replace(run.sim, **ignore) != cfg.sim:
         raise input_error(run.root / "config.json", "scene/sim",
                           f"differ from the {cfg.preset} preset's: its controls would not replay; "
                           "track and pretrain with the same --preset and scene/sim --set values")
