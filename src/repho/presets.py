@@ -120,15 +120,21 @@ def to_json(cfg: RunConfig) -> str:
     return json.dumps({"schema": SCHEMA, **to_dict(cfg)}, indent=2) + "\n"
 
 
-def from_json(text: str, source: str = "config") -> RunConfig:
-    """Parse :func:`to_json` output (strict: unknown or missing keys are errors)."""
+def config_sections(text: str, source: str = "config") -> dict[str, Any]:
+    """The stage sections of :func:`to_json` output, by name (JSON and schema checked, the
+    sections themselves not parsed yet)."""
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise RephoError(f"{source}: not JSON ({exc})") from exc
     if not isinstance(data, dict) or data.pop("schema", None) != SCHEMA:
         raise RephoError(f"{source}: schema: expected {SCHEMA!r}")
-    return from_dict(RunConfig, data, source)
+    return data
+
+
+def from_json(text: str, source: str = "config") -> RunConfig:
+    """Parse :func:`to_json` output (strict: unknown or missing keys are errors)."""
+    return from_dict(RunConfig, config_sections(text, source), source)
 
 
 def replace_stage(cfg: RunConfig, **stages: Any) -> RunConfig:

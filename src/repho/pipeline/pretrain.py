@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from repho.assets.config import SceneConfig
 from repho.control.candidates import make_simulator
 from repho.control.search import SamplingTracker
 from repho.data.sequence import HOISequence, load
@@ -33,8 +34,7 @@ from repho.errors import RephoError, input_error
 from repho.pipeline.run_folder import RunFolder
 from repho.pipeline.track import CONTROLS_NPZ, CONTROLS_SCHEMA, TrackProblem, build_track_problem
 from repho.pipeline.train import POLICY
-from repho.assets.config import SceneConfig
-from repho.presets import SCHEMA, RunConfig, to_json
+from repho.presets import RunConfig, config_sections, to_json
 from repho.rl.bc import BCReport, behaviour_clone, demonstration_returns
 from repho.rl.checkpoint import save_checkpoint
 from repho.rl.config import BCConfig, DAggerConfig
@@ -113,12 +113,7 @@ def physics_sections(path: Path) -> tuple[SceneConfig, SimConfig]:
     sections are not read, so a track run written by an earlier repho, whose other sections lack
     keys added since, still pretrains when its physics is this preset's."""
     where = str(path)
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise input_error(path, None, f"not JSON ({exc})") from None
-    if not isinstance(data, dict) or "schema" not in data or data["schema"] != SCHEMA:
-        raise input_error(path, "schema", f"expected {SCHEMA!r}")
+    data = config_sections(path.read_text(), where)
     for key in ("scene", "sim"):
         if key not in data:
             raise input_error(path, key, "missing")

@@ -26,7 +26,7 @@ import torch
 
 from repho.errors import RephoError
 from repho.task.actions import ACTION_DIM, pd_targets
-from repho.task.config import TaskConfig
+from repho.task.config import ActionConfig, TaskConfig
 from repho.task import rewards as R
 from repho.task import terminations as T
 from repho.task.observations import PhysState, RefFrames, observation_dim, observe, phys_state_from_frame
@@ -36,6 +36,12 @@ from repho.utils.atomic import atomic_path
 BODY_HINGES = 63
 """Hinges of the 21 body joints (SMPL-H joints 1-21); the 90 after them move the 30 fingers. The
 action dimension with ``task.action.fingers = reference``."""
+
+
+def action_dim(action: ActionConfig) -> int:
+    """The policy's action dimension: 153 hinges, or the 63 body hinges when the fingers follow the
+    reference."""
+    return BODY_HINGES if action.fingers == "reference" else ACTION_DIM
 
 
 @dataclass(frozen=True)
@@ -70,7 +76,7 @@ class TrackingEnv:
         self.nonfinite_dir = None if nonfinite_dir is None else Path(nonfinite_dir)
         self.num_envs = int(backend.num_envs)
         self.obs_dim = observation_dim(cfg.observation)
-        self.action_dim = BODY_HINGES if cfg.action.fingers == "reference" else ACTION_DIM
+        self.action_dim = action_dim(cfg.action)
         self.dt = 1.0 / reference.fps
         self.device = reference.device
         e = self.num_envs
