@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from policy_checks import assert_same_policy
+from policy_checks import PRIOR_PARTS, assert_same_policy
 
 from repho.cli.main import main
 from repho.data.example import generate_example
@@ -130,7 +130,7 @@ def test_prior_file_reproduces_its_actions_and_starts_train(runs, tmp_path):
     tr = create(tmp_path / "train", zero, seq)
     train(build_problem(seq, None, zero), tr, zero, init=out / "prior.npz")
     started = load_checkpoint(tr.last_checkpoint, restore_rng=False)["agents"]["policy"]
-    assert_same_policy(init_policy_state(out / "prior.npz", zero), (started,))
+    assert_same_policy(init_policy_state(out / "prior.npz", zero), (started,), PRIOR_PARTS)
 
 
 def test_a_prior_of_other_spaces_is_refused_in_one_line(runs, tmp_path, capsys):

@@ -69,7 +69,7 @@ def test_a_broken_or_code_carrying_file_is_refused(tmp_path):
 def test_the_shipped_prior_loads_and_reproduces_its_actions():
     cfg = resolve("cpu")
     path = shipped_prior_path("cpu")
-    assert path.stat().st_size < 8e6  # "a few MB at most"
+    assert path.stat().st_size < 4e6  # "a few MB at most"
     prior = load_prior(path)
     check_spaces(prior, policy_spaces(cfg), "test")  # the cpu preset's spaces: no error
     np.testing.assert_array_equal(actor_means(prior.policy_state, prior.check_obs, cfg.rl), prior.check_actions)
@@ -89,7 +89,7 @@ def test_the_shipped_prior_refuses_other_spaces_and_presets():
 
 
 def test_train_and_recover_start_from_the_shipped_prior(tmp_path, capsys):
-    from policy_checks import assert_same_policy
+    from policy_checks import PRIOR_PARTS, assert_same_policy
 
     from repho.cli.main import main
     from repho.data.example import generate_example
@@ -106,7 +106,8 @@ def test_train_and_recover_start_from_the_shipped_prior(tmp_path, capsys):
     expected = init_policy_state("prior", resolve("cpu"))
     trained = load_checkpoint(tmp_path / "t" / "checkpoints" / "last.pt", restore_rng=False)["agents"]
     started = load_checkpoint(tmp_path / "r" / "checkpoints" / "last.pt", restore_rng=False)["agents"]
-    assert_same_policy(expected, (trained["policy"], started["forward"], started["backward"]))
+    assert "critic" not in expected  # a prior is the policy: the runs start their critics fresh
+    assert_same_policy(expected, (trained["policy"], started["forward"], started["backward"]), PRIOR_PARTS)
     capsys.readouterr()
     assert main(["train", str(seq), "--out", str(tmp_path / "u"), "--init", "prior", "--set",
                  "task.action.fingers=reference"]) == 2

@@ -10,7 +10,7 @@ short searches and clone a fresh agent on everything. Outputs in the run folder 
 | file | content |
 |---|---|
 | checkpoints/last.pt | agents ``{policy: networks + normaliser}`` (policy only, like ``repho train``'s epoch snapshots): ``repho train --init`` and ``repho recover --tracker ppo --init`` start from it |
-| prior.npz | the same policy as a data-only prior file (:mod:`repho.rl.prior`, float16 networks, its spaces and how it was made): ``--init prior.npz`` |
+| prior.npz | the same policy as a data-only prior file (:mod:`repho.rl.prior`: the float16 actor and the normaliser, its spaces and how it was made): ``--init prior.npz`` |
 | pretrain.json | pairs, held-out action error before / after, clipped share, replay exactness per run, the DAgger rounds, the final policy alone in closed loop from each run's start (frames before an S.6 failure), seconds |
 """
 
@@ -238,8 +238,7 @@ def write_prior(path: Path, agent: PPOAgent, obs: np.ndarray, runs: list[TrackRu
     pick = np.linspace(0, len(obs) - 1, min(CHECK_PAIRS, len(obs))).round().astype(np.int64)
     check_obs = obs[pick].astype(np.float32)
     check_actions = actor_means(state, check_obs, cfg.rl)
-    with torch.no_grad():
-        full = agent.act(agent.normalize(torch.as_tensor(check_obs), update=False), deterministic=True)[2]
+    full = actor_means(state, check_obs, cfg.rl, half=False)
     made = {
         "preset": cfg.preset,
         "clips": [input_name(r.root) for r in runs],
@@ -249,7 +248,7 @@ def write_prior(path: Path, agent: PPOAgent, obs: np.ndarray, runs: list[TrackRu
         "held_out_action_rmse_after_rad": result["held_out_action_rmse_after_rad"],
         "dagger_rounds": len(result["dagger_rounds"]),
         "closed_loop_frames": [c["frames_tracked"] for c in result["closed_loop"]],
-        "float16_action_change_max": float(np.abs(check_actions - full.float().cpu().numpy()).max()),
+        "float16_action_change_max": float(np.abs(check_actions - full).max()),
     }
     save_prior(path, state, policy_spaces(cfg), made, check_obs, check_actions)
     return {"path": str(path), **made}

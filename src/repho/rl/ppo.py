@@ -153,7 +153,8 @@ class PPOAgent:
         return state
 
     def load_state_dict(self, state: dict[str, Any], policy_only: bool = False) -> None:
-        """Restore :meth:`state_dict`; ``policy_only`` keeps fresh optimisers (starting from pi_pre)."""
+        """Restore :meth:`state_dict`; ``policy_only`` keeps fresh optimisers (starting from pi_pre), and
+        a fresh critic too where the state has none (a prior stores the actor only, rl/prior.py)."""
         if not policy_only and "actor_opt" not in state:
             raise RephoError("agent: actor_opt: this checkpoint holds only a policy; resume from last.pt")
         if (state["obs_dim"], state["action_dim"]) != (self.obs_dim, self.action_dim):
@@ -162,7 +163,8 @@ class PPOAgent:
                 f"the agent's (obs {self.obs_dim}, action {self.action_dim})"
             )
         self.actor.load_state_dict(state["actor"])
-        self.critic.load_state_dict(state["critic"])
+        if not policy_only or "critic" in state:
+            self.critic.load_state_dict(state["critic"])
         self.normalizer.load_state_dict(state["normalizer"])
         if not policy_only:
             self.actor_opt.load_state_dict(state["actor_opt"])

@@ -10,16 +10,19 @@ import code), holding
 | key | content |
 |---|---|
 | ``meta`` | JSON text: format, the policy's spaces (:func:`policy_spaces`), how it was made (clips, commands, figures) |
-| ``actor/<name>``, ``critic/<name>`` | network weights, float16 (half the size; the actions move by ~1e-3 of their range, measured in ``bench/make_prior.py``) |
+| ``actor/<name>`` | the actor's weights, float16 (half the size; the shipped prior's actions move by at most 7e-4 action units, ``meta["made"]["float16_action_change_max"]``) |
 | ``normalizer/<name>`` | observation normaliser statistics, float64 |
 | ``check/obs``, ``check/actions`` | a few observations and the actor's mean actions on them (float32 networks): a loaded prior must reproduce them |
 
-A prior only makes sense in the spaces it was trained in: :func:`check_spaces` refuses, in one
+A prior is the policy only: the critic is not stored (it would double the file, and PPO fits a
+fresh one in 5-10 epochs, docs/learning.md), so a run started from a prior starts its critic
+fresh. A prior only makes sense in the spaces it was trained in: :func:`check_spaces` refuses, in one
 line, a run whose observation layout, action mode, control rate or networks differ.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass
 from importlib import resources
@@ -30,6 +33,12 @@ import numpy as np
 import torch
 
 from repho.errors import RephoError, input_error
+from repho.rl.config import PPOConfig
+from repho.rl.ppo import PPOAgent
+from repho.task.env import action_dim
+from repho.task.observations import observation_dim, observation_layout
+from repho.utils.atomic import atomic_path
+from repho.utils.config_json import to_dict
 
 if TYPE_CHECKING:
     from repho.presets import RunConfig
@@ -44,7 +53,7 @@ SHIPPED_FILES = {"cpu": "cpu.npz"}
 """Preset -> the shipped prior's file in ``repho/rl/priors/`` (the ``paper`` preset's larger networks
 have none: its pi_pre needs the GPU budget of the paper)."""
 
-NETWORKS = ("actor", "critic")
+NETWORKS = ("actor",)
 """The agent's networks stored in a prior (weights in float16)."""
 
 
@@ -55,8 +64,8 @@ class Prior:
     meta: dict[str, Any]
     """The file's ``meta`` (format, ``spaces``, ``made``: how it was made)."""
     policy_state: dict[str, Any]
-    """A :meth:`repho.rl.ppo.PPOAgent.policy_state_dict` (float32 networks) to ``load_state_dict`` with
-    ``policy_only=True``."""
+    """A :meth:`repho.rl.ppo.PPOAgent.policy_state_dict` without the critic (float32 actor) to
+    ``load_state_dict`` with ``policy_only=True``."""
     check_obs: np.ndarray
     """(n, obs_dim) float32 observations recorded with the prior."""
     check_actions: np.ndarray
@@ -66,22 +75,16 @@ class Prior:
 def policy_spaces(cfg: RunConfig) -> dict[str, Any]:
     """What a policy's inputs and outputs mean under run config ``cfg``: observation layout and
     options, action dim and mode, control rate, network shapes (JSON values)."""
-    from repho.task.actions import ACTION_DIM
-    from repho.task.env import BODY_HINGES
-    from repho.task.observations import observation_dim, observation_layout
-    from repho.utils.config_json import to_dict
-
     rl = cfg.rl
-    action_dim = BODY_HINGES if cfg.task.action.fingers == "reference" else ACTION_DIM
     return {
         "observation_dim": observation_dim(cfg.task.observation),
         "observation_layout": [[name, int(a), int(b)] for name, a, b in observation_layout(cfg.task.observation)],
         "observation": to_dict(cfg.task.observation),
-        "action_dim": int(action_dim),
+        "action_dim": action_dim(cfg.task.action),
         "action": to_dict(cfg.task.action),
         "control_dt": float(cfg.scene.timestep * cfg.sim.substeps),
-        "networks": {"actor_hidden": list(rl.actor_hidden), "critic_hidden": list(rl.critic_hidden),
-                     "activation": rl.activation, "normalize_observations": rl.normalize_observations,
+        "networks": {"actor_hidden": list(rl.actor_hidden), "activation": rl.activation,
+                     "normalize_observations": rl.normalize_observations,
                      "obs_clip": float(rl.obs_clip)},
     }
 
@@ -110,8 +113,7 @@ def check_spaces(prior: Prior, run_spaces: dict[str, Any], where: str) -> None:
 
 def save_prior(path: str | Path, policy_state: dict[str, Any], spaces: dict[str, Any], made: dict[str, Any],
                check_obs: np.ndarray, check_actions: np.ndarray) -> None:
-    """Write a prior file (the networks of ``policy_state`` in float16)."""
-    from repho.utils.atomic import atomic_path
+    """Write a prior file: the actor of ``policy_state`` in float16 and its normaliser (not its critic)."""
 
     arrays: dict[str, np.ndarray] = {}
     for net in NETWORKS:
@@ -164,17 +166,14 @@ def load_prior(path: str | Path) -> Prior:
     return Prior(meta, state, arrays["check/obs"], arrays["check/actions"])
 
 
-def actor_means(policy_state: dict[str, Any], obs: np.ndarray, rl: Any) -> np.ndarray:
-    """(n, action_dim) float32 actor means of ``policy_state`` (its networks rounded to float16, as a
-    prior stores them) on raw observations ``obs``, with float32 networks (the same on every CPU);
-    ``rl`` is the run's :class:`repho.rl.config.PPOConfig`."""
-    import dataclasses
-
-    from repho.rl.ppo import PPOAgent
-
-    state = dict(policy_state)
+def actor_means(policy_state: dict[str, Any], obs: np.ndarray, rl: PPOConfig, half: bool = True) -> np.ndarray:
+    """(n, action_dim) float32 actor means of ``policy_state`` on raw observations ``obs``, with
+    float32 networks (the same on every CPU); ``half``: its actor rounded to float16 first, as a
+    prior stores it."""
+    state = {key: policy_state[key] for key in ("normalizer", "obs_dim", "action_dim")}
+    dtype = torch.float16 if half else torch.float32
     for net in NETWORKS:
-        state[net] = {k: v.detach().cpu().to(torch.float16).to(torch.float32) for k, v in policy_state[net].items()}
+        state[net] = {k: v.detach().cpu().to(dtype).to(torch.float32) for k, v in policy_state[net].items()}
     agent = PPOAgent(int(state["obs_dim"]), int(state["action_dim"]),
                      dataclasses.replace(rl, precision="float32", device="cpu"))
     agent.load_state_dict(state, policy_only=True)
