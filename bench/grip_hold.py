@@ -11,6 +11,8 @@ how far the wrists are from the reference wrists, and the hand-object normal for
   towards the object's centre, turned into PD-target offsets ``J_wrist^T f / kp`` (as the load
   feed-forward of :mod:`repho.control.load` does for the weight); ``--at-palm``: at the palm's
   middle (the wrist body's centre of mass) instead of the wrist joint;
+- ``--grip N``: the tracker's grip feed-forward (:func:`repho.control.grip.grip_offsets`, N per
+  palm along the grip line, where both hands hold the object between the palms);
 - ``--push N``: the same inward force as a force on each wrist body in contact (``xfrc_applied``,
   recomputed every physics step at the current pose), for the diagnosis only;
 - ``--freeze``: the reference stays at ``--frame`` (no walking, no lift), starting at rest;
@@ -48,6 +50,7 @@ import mujoco
 import numpy as np
 
 from repho.assets.scene import Scene, build_scene, scene_from_xml
+from repho.control.grip import grip_offsets
 from repho.control.load import hinge_kp, load_offsets
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.data.sequence import HOISequence
@@ -121,6 +124,27 @@ def bias_offsets(model: mujoco.MjModel, layout: StateLayout, states: np.ndarray)
     return out
 
 
+def inverse_offsets(model: mujoco.MjModel, layout: StateLayout, qpos: np.ndarray, qvel: np.ndarray,
+                    dt: float) -> np.ndarray:
+    """(T, nu) PD-target offsets ``qfrc_inverse / kp`` of the reference motion (``mj_inverse`` with
+    the hinge accelerations of its velocities' central differences, contacts off): gravity,
+    Coriolis and the inertia of the reference's own motion (not the object's load)."""
+    out = np.zeros((qpos.shape[0], model.nu))
+    kp, dofs = hinge_kp(model), np.asarray(layout.hinge_dof).reshape(-1)
+    qacc = np.gradient(qvel, dt, axis=0) if qvel.shape[0] > 2 else np.zeros_like(qvel)
+    data = mujoco.MjData(model)
+    saved = model.opt.disableflags
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    try:
+        for t in range(qpos.shape[0]):
+            data.qpos[:], data.qvel[:], data.qacc[:] = qpos[t], qvel[t], qacc[t]
+            mujoco.mj_inverse(model, data)
+            out[t] = data.qfrc_inverse[dofs] / kp
+    finally:
+        model.opt.disableflags = saved
+    return out
+
+
 def velocity_offsets(model: mujoco.MjModel, layout: StateLayout, qvel: np.ndarray) -> np.ndarray:
     """(T, nu) PD-target offsets ``kv / kp * qdot_ref``: a ``<position>`` actuator's damping pulls
     towards zero joint velocity, so a PD that tracks a moving target lags it by kv / kp = 0.1 s."""
@@ -187,10 +211,13 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=30)
     ap.add_argument("--squeeze", type=float, default=0.0, help="inward force per hand in contact, N")
     ap.add_argument("--at-palm", action="store_true", help="--squeeze acts at the palm, not the wrist joint")
+    ap.add_argument("--grip", type=float, default=0.0, help="the tracker's grip feed-forward, N per palm")
     ap.add_argument("--push", type=float, default=0.0, help="inward force per hand in contact on the wrist body, N")
     ap.add_argument("--freeze", action="store_true", help="hold the reference at --frame")
     ap.add_argument("--load", action="store_true", help="add the load feed-forward")
     ap.add_argument("--gravity", action="store_true", help="add the humanoid's own gravity feed-forward")
+    ap.add_argument("--inverse", action="store_true",
+                    help="add the reference motion's inverse dynamics (qfrc_inverse / kp) instead of --gravity")
     ap.add_argument("--velocity", action="store_true", help="add the kv / kp * reference velocity feed-forward")
     ap.add_argument("--mass", type=float, default=None, help="object mass, kg (default: the scene's)")
     ap.add_argument("--option", action="append", default=[], help="model.opt KEY=VALUE")
@@ -212,15 +239,19 @@ def main() -> None:
     ref = reference_states(seq, layout)
     contact, _ = reference_contact(seq, seq.joint_positions())
     bias = squeeze_offsets(model, layout, ref.states, contact, args.squeeze, args.at_palm)
+    if args.grip:
+        bias += grip_offsets(model, layout, ref.states, contact, args.grip)[0]
     if args.gravity:
         bias += bias_offsets(model, layout, ref.states)
+    if args.inverse:
+        bias += inverse_offsets(model, layout, ref.qpos, ref.qvel, cfg.scene.timestep * cfg.sim.substeps)
     if args.velocity:
         bias += velocity_offsets(model, layout, ref.qvel)
     if args.load:
         fps = 1.0 / (cfg.scene.timestep * cfg.sim.substeps)
         bias += load_offsets(model, layout, ref.states, contact, seq.object_pos, fps, cfg.control.lift_height)
     print(f"{args.clip}: object {model.body_mass[scene.object_body]:.2f} kg, timestep {model.opt.timestep:.5f} s, "
-          f"squeeze {args.squeeze} N, load {args.load}, options {args.option or 'none'}, root {args.root}, "
+          f"squeeze {args.squeeze} N, grip {args.grip} N, load {args.load}, options {args.option or 'none'}, root {args.root}, "
           f"set {args.set or 'none'}")
 
     data, at_ref = mujoco.MjData(model), mujoco.MjData(model)

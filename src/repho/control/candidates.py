@@ -17,6 +17,7 @@ import torch
 
 from repho.control import cost as C
 from repho.control.config import CostConfig, TrackerConfig
+from repho.control.grip import grip_offsets
 from repho.control.load import load_offsets
 from repho.sim.backend import SimBackend
 from repho.task import terminations as T
@@ -195,12 +196,25 @@ def root_velocity_table(reference: Reference) -> torch.Tensor:
 def make_simulator(backend: SimBackend, scene, reference: Reference, task: TaskConfig, cfg: TrackerConfig,
                    substeps: int) -> CandidateSimulator:
     """The :class:`CandidateSimulator` of a scene (a :class:`repho.assets.scene.Scene`): its body
-    masses and, with ``cfg.load_compensation``, the load feed-forward of the reference."""
+    masses and the feed-forwards of the reference, the load (``cfg.load_compensation``) and the
+    grip (``cfg.grip_force``)."""
     masses = scene.model.body_mass[np.asarray(scene.joint_body)]
-    bias = None
+    return CandidateSimulator(backend, reference, task, cfg.cost, masses, substeps, target_bias(scene, reference, cfg))
+
+
+def target_bias(scene, reference: Reference, cfg: TrackerConfig) -> np.ndarray | None:
+    """(T, 153) feed-forward PD-target offsets per reference frame (forward time), None where both
+    feed-forwards are off."""
+    if not cfg.load_compensation and cfg.grip_force <= 0:
+        return None
+    t = reference.num_frames
+    layout = StateLayout.from_scene(scene)
+    states = reference.kinematic_states(np.arange(t), 1)
+    contact = reference.contact.cpu().numpy()
+    bias = np.zeros((t, scene.model.nu))
     if cfg.load_compensation:
-        t = reference.num_frames
-        bias = load_offsets(scene.model, StateLayout.from_scene(scene), reference.kinematic_states(np.arange(t), 1),
-                            reference.contact.cpu().numpy(), reference.object_pos[0].double().cpu().numpy(),
-                            reference.fps, cfg.lift_height)
-    return CandidateSimulator(backend, reference, task, cfg.cost, masses, substeps, bias)
+        bias += load_offsets(scene.model, layout, states, contact, reference.object_pos[0].double().cpu().numpy(),
+                             reference.fps, cfg.lift_height)
+    if cfg.grip_force > 0:
+        bias += grip_offsets(scene.model, layout, states, contact, cfg.grip_force)[0]
+    return bias

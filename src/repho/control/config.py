@@ -132,6 +132,14 @@ class TrackerConfig:
     lift_height: float = 0.05
     """Metres above its lowest reference height from which the object counts as carried by the
     hands alone (load compensation applies there)."""
+    grip_force: float = 0.0
+    """Newtons per palm pressing the object between the palms along the grip line, as PD-target
+    offsets added to every candidate's targets where the reference has both hands in contact and
+    the object between the palms (:mod:`repho.control.grip`); 0 turns it off. Off by default: 150 N
+    held the example's carried box in the hold test (13 cm drop in 30 frames against 87) but made
+    the tracked sub8_largebox_000 worse (MPJPE 22 17.1 cm against 10.7, object 12.9 cm against 5.2;
+    seed 0, one run each, 2026-12-18) and did not carry the example's lift (docs/tracking.md, "The
+    grip feed-forward, measured")."""
 
     def __post_init__(self) -> None:
         if min(self.samples, self.elites, self.window, self.rounds, self.knots) < 1:
@@ -140,6 +148,8 @@ class TrackerConfig:
             raise RephoError(f"control config: elites: {self.elites} > samples {self.samples}")
         if self.lookahead < 0 or self.retries < 0 or self.max_backtracks < 0:
             raise RephoError("control config: lookahead, retries and max_backtracks must be >= 0")
+        if self.grip_force < 0:
+            raise RephoError(f"control config: grip_force: {self.grip_force} < 0")
         if not 0 < self.refine_scale <= 1 or self.retry_sigma_scale < 1 or self.retry_sample_scale < 1:
             raise RephoError("control config: refine_scale in (0, 1], retry scales >= 1")
 
