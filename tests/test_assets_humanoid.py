@@ -109,3 +109,34 @@ def test_lying_skeleton_and_compile_errors_are_one_line_errors():
     with pytest.raises(RephoError) as info:
         compile_mjcf('<mujoco><worldbody><geom name="g" type="box" size="0 1 1"/></worldbody></mujoco>', "clip.pt", "scene")
     assert str(info.value).startswith("clip.pt: scene: MuJoCo could not compile the model (") and "\n" not in str(info.value)
+
+
+def _hand_self_penetration(cfg: SceneConfig) -> float:
+    """Deepest penetration (m) between two bodies of one hand over the example's reference poses."""
+    from repho.assets.scene import build_scene
+    from repho.data.example import generate_example
+    from repho.sim.state import StateLayout, reference_states
+
+    seq = generate_example()
+    scene = build_scene(seq, cfg)
+    model, data = scene.model, mujoco.MjData(scene.model)
+    qpos = reference_states(seq, StateLayout.from_scene(scene)).qpos
+    hand = {model.body(n).id for n in JOINT_NAMES if n.startswith(("L_", "R_")) and
+            any(k in n for k in ("Wrist", "Index", "Middle", "Ring", "Pinky", "Thumb"))}
+    deepest = 0.0
+    for t in range(0, qpos.shape[0], 10):
+        data.qpos[:] = qpos[t]
+        mujoco.mj_forward(model, data)
+        for c in data.contact[: data.ncon]:
+            if {int(model.geom_bodyid[c.geom1]), int(model.geom_bodyid[c.geom2])} <= hand:
+                deepest = max(deepest, -float(c.dist))
+    return deepest
+
+
+def test_fingers_do_not_collide_with_their_own_palm_unless_asked():
+    h = build_humanoid_mjcf(DEFAULT_SKELETON_OFFSETS, SceneConfig())
+    assert ("L_Wrist", "L_Pinky2") in h.excludes and ("R_Wrist", "R_Thumb3") in h.excludes
+    assert ("L_Wrist", "R_Pinky2") not in h.excludes
+    assert _hand_self_penetration(SceneConfig()) == 0.0
+    # the example's flat hands put the little finger's middle segment ~6 mm into the palm box
+    assert _hand_self_penetration(SceneConfig(finger_palm_collision=True)) > 0.003

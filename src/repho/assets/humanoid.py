@@ -206,6 +206,21 @@ def _rest_overlaps(xml: str, where: str) -> list[tuple[str, str]]:
     return sorted(pairs, key=lambda p: (JOINT_NAMES.index(p[0]), JOINT_NAMES.index(p[1])))
 
 
+def finger_palm_pairs() -> list[tuple[str, str]]:
+    """(wrist, finger segment) body pairs of both hands: each finger's segments with their own palm
+    (:attr:`repho.assets.config.SceneConfig.finger_palm_collision`)."""
+    pairs = []
+    for wrist in ("L_Wrist", "R_Wrist"):
+        w = JOINT_NAMES.index(wrist)
+        for j in range(NUM_JOINTS):
+            k = PARENTS[j]
+            while k >= 0 and k != w:
+                k = PARENTS[k]
+            if k == w:
+                pairs.append((wrist, JOINT_NAMES[j]))
+    return pairs
+
+
 def build_humanoid_mjcf(skeleton_offsets: np.ndarray, cfg: SceneConfig, where: str = "<skeleton>",
                         hand_contact_body: str | None = None) -> HumanoidMJCF:
     """MJCF elements of the humanoid for a skeleton ``(52, 3)`` (offsets from the parent, metres).
@@ -223,7 +238,11 @@ def build_humanoid_mjcf(skeleton_offsets: np.ndarray, cfg: SceneConfig, where: s
     if upright is not None:
         raise input_error(where, "skeleton_offsets", upright)
     body = _build_tree(offsets, cfg, standing_pelvis_height(offsets))
-    excludes = tuple(_rest_overlaps(_standalone(body), where)) if cfg.self_collision else ()
+    excludes = ()
+    if cfg.self_collision:
+        excludes = tuple(_rest_overlaps(_standalone(body), where))
+        if not cfg.finger_palm_collision:
+            excludes += tuple(p for p in finger_palm_pairs() if p not in excludes)
     model = compile_mjcf(_standalone(body, excludes), where, "skeleton_offsets")
     mass = float(model.body_subtreemass[model.body("Pelvis").id])
     return HumanoidMJCF(body=body, actuators=tuple(_actuators(cfg)), sensors=tuple(_sensors(cfg, hand_contact_body)),
