@@ -1,6 +1,6 @@
 """From hands that hold to the humanoid that does not: the grasp build-up (docs/tracking.md).
 
-The built-in example's scene, pose frozen at ``--frame`` (the hold, 105 by default), the box free
+The built-in example's scene, pose frozen at ``--frame`` (the hold, 129 by default), the box free
 and starting at rest. A case says which hinges stay joints, PD-driven to the reference angles;
 every other hinge is removed and its body welded to its parent at the reference angles (its geoms,
 contacts and exclusions stay as in the scene). So ``static`` is the humanoid as one rigid body in
@@ -197,7 +197,7 @@ def main() -> None:
     ap.add_argument("--masses", default="1,13.7", help="box masses, kg, comma-separated")
     ap.add_argument("--squeeze", type=float, default=0.0, help="inward force per free wrist, N")
     ap.add_argument("--seconds", type=float, default=1.0)
-    ap.add_argument("--frame", type=int, default=105)
+    ap.add_argument("--frame", type=int, default=129)
     ap.add_argument("--no-fingers", action="store_true", help="finger geoms do not collide")
     ap.add_argument("--no-body", action="store_true", help="pelvis, trunk, head and leg geoms do not collide")
     ap.add_argument("--no-arms", action="store_true", help="collar, upper arm and forearm geoms do not collide")

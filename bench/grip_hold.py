@@ -17,7 +17,8 @@ how far the wrists are from the reference wrists, and the hand-object normal for
 - ``--load``: the load feed-forward itself (:func:`repho.control.load.load_offsets`);
 - ``--gravity``: the humanoid's own gravity and Coriolis torques at the reference state as
   PD-target offsets (``qfrc_bias / kp``), so that the pose does not sag under the body's weight
-  (without it the wrists drop 9 cm below the reference within 7 frames of the squat at frame 63);
+  (without it the wrists drop 9 cm below the reference within 7 frames of the squat, at frame 63
+  of an earlier version of the example);
 - ``--velocity``: ``kv / kp`` times the reference hinge velocities as PD-target offsets (the
   actuators' damping acts against the joint velocity, so without it the hinges lag their targets
   by kv / kp = 0.1 s);
@@ -31,8 +32,8 @@ how far the wrists are from the reference wrists, and the hand-object normal for
   back after each step while the box keeps the velocity they gave it, and even a humanoid welded
   rigid in the hold pose then lets a 1 kg box fall (``bench/grip_buildup.py --root pinned``).
 
-    python bench/grip_hold.py --clip example --frame 105 --frames 30 --squeeze 150 --load
-    python bench/grip_hold.py --clip example --frame 105 --squeeze 30 --mass 1 --option cone=1 --option impratio=10
+    python bench/grip_hold.py --clip example --frame 129 --frames 30 --squeeze 150 --load
+    python bench/grip_hold.py --clip example --frame 129 --squeeze 30 --mass 1 --option cone=1 --option impratio=10
 
 Clip names: ``example`` (the built-in example) or an OMOMO_retarget clip in ../shared/data/interact.
 """

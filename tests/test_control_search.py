@@ -21,13 +21,16 @@ from repho.sim.factory import make_backend
 from repho.task.reference import StateTargets, build_reference
 
 FRAMES = 10
+FIRST = 8
+"""First frame of the example taken: the first step's swing starts there. Before it both feet stand
+while the pelvis barely moves, and on frames 0-9 seeds 0 and 1 chose the same controls."""
 SMALL = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=2)
 
 
 @functools.lru_cache(maxsize=1)
 def _problem():
     cfg = resolve("cpu")
-    seq = generate_example().slice(0, FRAMES)
+    seq = generate_example().slice(FIRST, FIRST + FRAMES)
     scene = build_scene(seq, cfg.scene)
     return cfg, seq, scene, build_reference(seq, scene, cfg.task)
 

@@ -107,7 +107,7 @@ def test_the_search_cost_pays_for_hands_away_from_their_contact_points():
     """Eq. 10 in the search's cost: on frames where the left hand is labelled in contact, pairing its
     joints with an object point raises the candidates' cost by the term's weight x E^cp, nothing else."""
     cfg = resolve("cpu")
-    seq = generate_example().slice(60, 70)  # the example's hands are labelled in contact from frame 62
+    seq = generate_example().slice(84, 94)  # the example's hands are labelled in contact from frame 86
     scene = build_scene(seq, cfg.scene)
     ref = build_reference(seq, scene, cfg.task)
     assert bool(ref.contact[2:, 0].all())
