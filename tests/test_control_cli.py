@@ -52,7 +52,7 @@ def test_a_frame_budget_gives_a_partial_result_marked_as_such(clip, tmp_path):
     run = tmp_path / "run"
     assert main(["track", str(clip), "--out", str(run), "--max-frames", "3", *SMALL]) == 0
     report = json.loads((run / "track.json").read_text())
-    assert report["partial"] and report["stopped"] == "budget" and report["frames_tracked"] == 4
+    assert report["partial"] and report["stopped"] == "max_frames" and report["frames_tracked"] == 4
     res = read_run_result(run)
     assert res.simulated.sum() == 4 and not res.simulated[4:].any()
     segments = json.loads((run / "segments.json").read_text())["segments"]

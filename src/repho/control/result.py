@@ -29,7 +29,7 @@ class TrackResult:
     finished: bool
     """True when the last frame was reached."""
     stopped: str
-    """Why the search stopped (``end_of_sequence``, ``budget``, or where and why it gave up)."""
+    """Why the search stopped (``end_of_sequence``, ``budget``, ``max_frames``, or where and why it gave up)."""
     seed: int
     """Seed of the search."""
     control_steps: int

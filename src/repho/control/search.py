@@ -116,7 +116,9 @@ class SearchState:
 END = "end_of_sequence"
 """``SearchState.stopped`` when the last frame was reached."""
 BUDGET = "budget"
-"""``SearchState.stopped`` when the time or frame budget ran out first."""
+"""``SearchState.stopped`` when the time budget ran out first."""
+FRAME_LIMIT = "max_frames"
+"""``SearchState.stopped`` when the frames asked for (``max_frames``) were tracked."""
 
 
 @dataclass(frozen=True)
@@ -194,7 +196,10 @@ class SamplingTracker:
                 state.stopped = END
                 break
             elapsed = time.perf_counter() - started
-            if (budget_s is not None and elapsed >= budget_s) or (max_frames is not None and done >= max_frames):
+            if max_frames is not None and done >= max_frames:
+                state.stopped = FRAME_LIMIT
+                break
+            if budget_s is not None and elapsed >= budget_s:
                 state.stopped = BUDGET
                 break
             self.window(state)
