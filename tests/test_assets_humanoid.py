@@ -133,10 +133,12 @@ def _hand_self_penetration(cfg: SceneConfig) -> float:
     return deepest
 
 
-def test_fingers_do_not_collide_with_their_own_palm_unless_asked():
-    h = build_humanoid_mjcf(DEFAULT_SKELETON_OFFSETS, SceneConfig())
+def test_finger_palm_collisions_can_be_turned_off():
+    off = SceneConfig(finger_palm_collision=False)
+    h = build_humanoid_mjcf(DEFAULT_SKELETON_OFFSETS, off)
     assert ("L_Wrist", "L_Pinky2") in h.excludes and ("R_Wrist", "R_Thumb3") in h.excludes
     assert ("L_Wrist", "R_Pinky2") not in h.excludes
-    assert _hand_self_penetration(SceneConfig()) == 0.0
+    assert ("L_Wrist", "L_Pinky2") not in build_humanoid_mjcf(DEFAULT_SKELETON_OFFSETS, SceneConfig()).excludes
+    assert _hand_self_penetration(off) == 0.0
     # the example's flat hands put the little finger's middle segment ~6 mm into the palm box
-    assert _hand_self_penetration(SceneConfig(finger_palm_collision=True)) > 0.003
+    assert _hand_self_penetration(SceneConfig()) > 0.003

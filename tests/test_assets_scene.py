@@ -185,14 +185,14 @@ def test_hand_force_sensor_reads_the_weight_on_the_palm():
 
 
 def test_hand_sensors_ignore_the_hands_own_fingers():
-    """With finger-palm collisions on, the example's pose has its pinkies touching the wrist geoms
-    (self-contact): the hand sensors count contact with the object only, so they read 0 N while the
-    hands hold nothing."""
+    """The example's pose has its pinkies touching the wrist geoms (self-contact, with the default
+    finger-palm collisions): the hand sensors count contact with the object only, so they read 0 N
+    while the hands hold nothing."""
     from repho.data.example import generate_example
     from repho.sim.state import StateLayout, reference_states
 
     seq = generate_example()
-    scene = build_scene(seq, SceneConfig(finger_palm_collision=True))
+    scene = build_scene(seq, SceneConfig())
     m, d = scene.model, mujoco.MjData(scene.model)
     states = reference_states(seq, StateLayout.from_scene(scene))
     d.qpos[:] = states.qpos[0]

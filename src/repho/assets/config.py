@@ -157,13 +157,16 @@ class SceneConfig:
     """Human bodies collide with each other, except parent-child pairs (MuJoCo's default filter,
     the same rule as PhysX articulations in the IsaacGym lineage) and pairs whose geoms already
     overlap in the rest pose (they could never separate)."""
-    finger_palm_collision: bool = False
-    """A finger's segments collide with their own palm (the wrist body's palm box). Off by default:
-    the palm box spans the wrist and the four finger bases (:mod:`repho.assets.humanoid_geoms`), so
-    a thumb or little finger bent as the data bends it lies inside the box (on the reference poses
-    of the built-in example up to 6 mm, of sub8_largebox_000 11 mm, of sub2_largetable_000 9 mm),
-    and the contact pushed each hand's fingers with 100-130 N while the PD held them there (the
-    example's squat, 2026-12-18). Only with ``self_collision``."""
+    finger_palm_collision: bool = True
+    """A finger's segments collide with their own palm (the wrist body's palm box). The palm box
+    spans the wrist and the four finger bases (:mod:`repho.assets.humanoid_geoms`), so a thumb or
+    little finger bent as the data bends it lies inside the box (on the reference poses of the
+    built-in example up to 6 mm, of sub8_largebox_000 11 mm, of sub2_largetable_000 9 mm), and the
+    contact pushes each hand's fingers with 100-130 N while the PD holds them there (the example's
+    squat). Turning it off removes those forces, but on the built-in example it made the sampling
+    tracker lose the walk-in (seeds 0 and 1, frames 0-95: 94 / 85 frames, MPJPE 21.4 / 15.1 cm, 10
+    backtracks each, against 97 frames, 6.8 / 7.2 cm and none with it on; 2026-12-18, docs/tracking.md), so it stays
+    on. Only with ``self_collision``."""
     body_frame_sensors: bool = True
     """Add framepos / framequat / framelinvel / frameangvel sensors for the 52 bodies and the
     object, so ``mujoco.rollout`` (which returns only state and sensordata) yields them."""
