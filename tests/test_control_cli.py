@@ -106,3 +106,19 @@ def test_benchmark_method_track_leaves_a_finished_run(tmp_path):
     method_fn("track")(short, tmp_path / "run", 60.0, None, "cpu")
     res = read_run_result(tmp_path / "run")
     assert res.simulated.all() and res.output.num_frames == 5
+
+
+def test_resume_takes_the_run_s_seed_and_accepts_the_repeated_command_line(clip, tmp_path, capsys):
+    """Resuming with the command line that started the run (seed, --set values, sizes) continues it;
+    an option that would change the stored config is refused in one line naming it."""
+    run = tmp_path / "run"
+    assert main(["track", str(clip), "--out", str(run), "--max-frames", "3", "--seed", "5", *SMALL]) == 0
+    assert main(["track", str(clip), "--out", str(run), "--resume", "--seed", "5", *SMALL]) == 0
+    report = json.loads((run / "track.json").read_text())
+    assert report["seed"] == 5 and report["finished"]
+    capsys.readouterr()
+    assert main(["track", str(clip), "--out", str(run), "--resume", "--set", "control.rounds=3", "--no-video"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "control.rounds" in err and "\n" not in err
+    assert main(["track", str(clip), "--out", str(run), "--resume", "--seed", "6", "--no-video"]) == 2
+    assert main(["track", str(clip), "--out", str(run), "--resume", "--elites", "2", "--no-video"]) == 2

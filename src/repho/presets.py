@@ -88,6 +88,28 @@ def resolve(name: str, overrides: Mapping[str, Any] | None = None) -> RunConfig:
     return from_dict(RunConfig, data, "config")
 
 
+def overrides_differing(cfg: RunConfig, overrides: Mapping[str, Any]) -> list[str]:
+    """The dotted keys of ``overrides`` whose value differs from ``cfg``'s (a ``--set`` given again
+    on ``--resume`` with the stored value is not a change); an unknown key raises ``RephoError``."""
+    stored = to_dict(cfg)
+    changed = to_dict(from_dict(RunConfig, _with_overrides(stored, overrides), "config"))
+    out = []
+    for key in overrides:
+        a, b = stored, changed
+        for part in key.split("."):
+            a, b = a[part], b[part]
+        if a != b:
+            out.append(key)
+    return out
+
+
+def _with_overrides(data: dict[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    copy = json.loads(json.dumps(data))
+    for key, value in overrides.items():
+        _set_dotted(copy, key, value)
+    return copy
+
+
 def parse_overrides(items: list[str]) -> dict[str, Any]:
     """``["rl.num_envs=64", "task.action.mode=relative"]`` -> dict; values parsed as JSON when possible."""
     out: dict[str, Any] = {}

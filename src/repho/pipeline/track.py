@@ -59,10 +59,11 @@ CHECKPOINT_EVERY_S = 10.0
 class TrackRequest:
     """What one ``repho track`` run was asked for (stored in track.json, checked on --resume)."""
 
-    direction: int
-    """+1 forward (frame 0 to the end), -1 backward (last frame to 0, time-reversed reference)."""
-    seed: int
-    """Seed of the search."""
+    direction: int | None
+    """+1 forward (frame 0 to the end), -1 backward (last frame to 0, time-reversed reference);
+    None on a resume: the stored run's."""
+    seed: int | None
+    """Seed of the search; None on a resume: the stored run's."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,9 +113,12 @@ def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: Tra
         state = load_search_state(root / SEARCH_STATE)
         before = json.loads((root / TRACK_JSON).read_text()) if (root / TRACK_JSON).is_file() else {}
         start_report = before.get("start_state", {})
-        if (state.direction, state.seed) != (request.direction, request.seed):
+        asked = (state.direction if request.direction is None else request.direction,
+                 state.seed if request.seed is None else request.seed)
+        if (state.direction, state.seed) != asked:
             raise input_error(root / SEARCH_STATE, None, f"was run with direction {state.direction} and seed "
-                                                          f"{state.seed}; resume it with the same")
+                                                          f"{state.seed}; resume it with the same (or leave them out)")
+        request = TrackRequest(state.direction, state.seed)
         state.stopped = "" if state.stopped != END else END
     else:
         state, start_report = start_search(problem, request)
