@@ -72,7 +72,10 @@ def test_the_shipped_prior_loads_and_reproduces_its_actions():
     assert path.stat().st_size < 4e6  # "a few MB at most"
     prior = load_prior(path)
     check_spaces(prior, policy_spaces(cfg), "test")  # the cpu preset's spaces: no error
-    np.testing.assert_array_equal(actor_means(prior.policy_state, prior.check_obs, cfg.rl), prior.check_actions)
+    # recorded on another CPU: float32 sums in another order differ in the last bits (1e-6 on an
+    # AMD EPYC against the Intel Xeon that made it); a wrong weight or observation is far off
+    np.testing.assert_allclose(actor_means(prior.policy_state, prior.check_obs, cfg.rl), prior.check_actions,
+                               rtol=1e-5, atol=1e-5)
     made = prior.meta["made"]
     assert made["preset"] == "cpu" and made["clips"] and made["commands"]
     trained_on = {c.split(".")[0] for c in made["clips"]}
