@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from repho.errors import RephoError
+
 
 @dataclass(frozen=True)
 class GroundConfig:
@@ -53,3 +55,55 @@ class RealWorldConfig:
     is given (S.4: one fixed scale is used)."""
     ground: GroundConfig = GroundConfig()
     """Ground plane estimation."""
+
+
+@dataclass(frozen=True)
+class InputConfig:
+    """How an input is prepared for simulation once it is at the control rate
+    (:func:`repho.pipeline.inputs.for_simulation`): a temporal low-pass (:mod:`repho.data.low_pass`),
+    then levelling on the standing feet (:mod:`repho.data.level`). The run folder's ``input.npz`` is
+    the prepared sequence, and everything downstream (tracking targets, the S.6 rules, errors
+    "against the input", kinematic fallback) uses it. The defaults (``paper()``) leave the input as
+    it is, as the paper does; ``cpu()`` turns on what docs/tracking.md measured to help."""
+
+    low_pass_frames: float = 0.0
+    """Gaussian sigma, in frames, of the low-pass of the human (root position and every joint's
+    rotation, as quaternions); 0: off."""
+    object_low_pass_frames: float = 0.0
+    """Gaussian sigma, in frames, of the low-pass of the object pose; 0: off."""
+    level_fraction: float = 0.0
+    """Fraction of the standing feet's tilt taken out of the whole body (0: off, 1: the standing
+    soles made level). The estimate also carries every leg joint's error, so 1 overcorrects."""
+    level_smoothing_frames: float = 5.0
+    """Gaussian sigma, in frames, over which the tilt estimate, its pivot and the hold weight of
+    the object are smoothed."""
+    max_level_deg: float = 10.0
+    """Largest correction, degrees, of the body (and of a foot by ``flatten_feet``) in any frame."""
+    stance_band: tuple[float, float] = (0.03, 0.08)
+    """Metres above the lower ankle: a foot counts as standing fully up to the first, not at all
+    from the second (linear between)."""
+    max_stance_height: float = 0.2
+    """Metres: frames whose lower ankle is higher than this have no foot standing (no correction)."""
+    flatten_feet: bool = False
+    """After levelling, turn each standing foot level at its ankle alone (by its stance weight)."""
+
+    def __post_init__(self) -> None:
+        for name in ("low_pass_frames", "object_low_pass_frames", "level_smoothing_frames", "max_level_deg"):
+            if not getattr(self, name) >= 0:
+                raise RephoError(f"input config: {name}: must be >= 0, got {getattr(self, name)}")
+        if not 0.0 <= self.level_fraction <= 1.0:
+            raise RephoError(f"input config: level_fraction: must be in [0, 1], got {self.level_fraction}")
+        lo, hi = self.stance_band
+        if not 0.0 <= lo < hi:
+            raise RephoError(f"input config: stance_band: needs 0 <= first < second, got {self.stance_band}")
+
+    @classmethod
+    def paper(cls) -> InputConfig:
+        """The input as it is (the paper prepares nothing before tracking)."""
+        return cls()
+
+    @classmethod
+    def cpu(cls) -> InputConfig:
+        """A 2-frame low-pass and half the standing feet's tilt taken out (docs/tracking.md,
+        "Preparing a noisy input")."""
+        return cls(low_pass_frames=2.0, level_fraction=0.5)
