@@ -72,7 +72,7 @@ def clip(name: str, cfg: RunConfig, example: list[str]) -> HOISequence:
     fields = {k: ast.literal_eval(v) for k, v in (item.split("=", 1) for item in example)}
     seq = generate_example(ExampleConfig(**fields)) if name == "example" else load_sequence(SHARED / f"{name}.pt", None,
                                                                       LoadOptions()).sequence
-    return for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps)[0]
+    return for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps, cfg.input)[0]
 
 
 def squeeze_offsets(model: mujoco.MjModel, layout: StateLayout, states: np.ndarray, contact: np.ndarray,

@@ -65,7 +65,7 @@ def main() -> None:
     args = ap.parse_args()
     cfg = resolve("cpu")
     seq, _ = for_simulation(load_sequence(args.clip, None, LoadOptions()).sequence, cfg.scene.timestep,
-                            cfg.sim.substeps)
+                            cfg.sim.substeps, cfg.input)
     base = cfg.scene
     variants = {
         "default (kp, kv of the source humanoids; armature 0.02)": base,

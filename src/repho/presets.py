@@ -16,6 +16,7 @@ from typing import Any
 
 from repho.assets.config import SceneConfig
 from repho.control.config import TrackerConfig
+from repho.data.config import InputConfig
 from repho.errors import RephoError
 from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
 from repho.rl.config import PPOConfig
@@ -36,6 +37,8 @@ class RunConfig:
 
     preset: str
     """Preset the config was resolved from (overrides come on top)."""
+    input: InputConfig
+    """How the input is prepared for simulation (low-pass, levelling on the feet; off in ``paper``)."""
     scene: SceneConfig
     """Humanoid + object + ground MJCF, Table S.1 physics parameters."""
     sim: SimConfig
@@ -60,7 +63,7 @@ class RunConfig:
 
 
 STAGES: dict[str, type] = {
-    "scene": SceneConfig, "sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig,
+    "input": InputConfig, "scene": SceneConfig, "sim": SimConfig, "task": TaskConfig, "rl": PPOConfig, "recovery": RecoveryConfig,
     "control": TrackerConfig, "search_recovery": SearchRecoveryConfig,
 }
 """RunConfig field -> stage config class. A class with ``paper()`` / ``cpu()`` gives each preset

@@ -133,7 +133,7 @@ def check_same_physics(run: TrackRun, cfg: RunConfig) -> None:
 def problem_of(run: TrackRun, cfg: RunConfig) -> TrackProblem:
     """Scene and reference of the run's input under ``cfg`` (its physics checked to be the run's)."""
     check_same_physics(run, cfg)
-    problem = build_track_problem(run.sequence, cfg)
+    problem = build_track_problem(run.sequence, cfg, prepared=True)
     if run.frames.max() >= problem.reference.num_frames or run.frames.min() < 0:
         raise input_error(run.root / CONTROLS_NPZ, "frames", f"reach frame {run.frames.max()}, the input has "
                                                             f"{problem.reference.num_frames}")

@@ -79,8 +79,8 @@ def kinematic_check(reference: Reference) -> KinematicCheck:
 def build_recovery_problem(seq: HOISequence, cfg: RunConfig) -> RecoveryProblem:
     """Scene and state layout of ``seq``; each :attr:`RecoveryProblem.open_envs` call builds a
     fresh :class:`repho.task.reference.Reference` shared by the envs of one run. ``seq`` is first
-    brought to the control rate (:func:`repho.pipeline.inputs.for_simulation`)."""
-    seq, _ = for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps)
+    brought to the control rate and prepared (:func:`repho.pipeline.inputs.for_simulation`)."""
+    seq, _ = for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps, cfg.input)
     scene = build_scene(seq, cfg.scene)
     layout = StateLayout.from_scene(scene)
     reference = build_reference(seq, scene, cfg.task)

@@ -24,6 +24,7 @@ import numpy as np
 
 from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
+from repho.data.config import InputConfig
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.pipeline.inputs import for_simulation
 from repho.data.sequence import HOISequence
@@ -42,6 +43,8 @@ from repho.utils.atomic import write_text_atomic
 class ReplayConfig:
     """Everything a replay depends on."""
 
+    input: InputConfig = field(default_factory=InputConfig)
+    """How the input is prepared (default: left as it is, so the replay shows the input itself)."""
     scene: SceneConfig = field(default_factory=SceneConfig)
     """How the scene is built."""
     sim: SimConfig = field(default_factory=SimConfig)
@@ -125,7 +128,7 @@ def replay(
     cfg = cfg or ReplayConfig()
     started = time.perf_counter()
     loaded = load_sequence(input_path, fmt, options or LoadOptions())
-    seq, resampled = for_simulation(loaded.sequence, cfg.scene.timestep, cfg.sim.substeps)
+    seq, resampled = for_simulation(loaded.sequence, cfg.scene.timestep, cfg.sim.substeps, cfg.input)
     scene = build_scene(seq, cfg.scene)
     if cfg.video:
         check_rendering(scene.model, cfg.render)

@@ -31,7 +31,7 @@ from repho.control.start_state import valid_start_state
 from repho.control.state_io import load_search_state, save_search_state
 from repho.data.sequence import HOISequence
 from repho.errors import RephoError, input_error
-from repho.pipeline.inputs import for_simulation
+from repho.pipeline.inputs import at_control_rate, for_simulation
 from repho.pipeline.run_folder import RunFolder
 from repho.pipeline.run_result import write_run_result
 from repho.presets import RunConfig
@@ -82,9 +82,14 @@ class TrackProblem:
     """Warnings about the input (resampling, label source)."""
 
 
-def build_track_problem(seq: HOISequence, cfg: RunConfig) -> TrackProblem:
-    """Scene and reference of ``seq`` brought to the control rate."""
-    seq, notes = for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps)
+def build_track_problem(seq: HOISequence, cfg: RunConfig, prepared: bool = False) -> TrackProblem:
+    """Scene and reference of ``seq`` brought to the control rate and prepared by ``cfg.input``
+    (:func:`repho.pipeline.inputs.for_simulation`); ``prepared``: ``seq`` is a run's ``input.npz``,
+    already prepared, and is used as it is."""
+    if prepared:
+        seq, notes = at_control_rate(seq, cfg.scene.timestep, cfg.sim.substeps), []
+    else:
+        seq, notes = for_simulation(seq, cfg.scene.timestep, cfg.sim.substeps, cfg.input)
     if seq.num_frames < 2:
         raise input_error(seq.source or "<sequence>", "frames", f"{seq.num_frames} frame(s): nothing to track")
     scene = build_scene(seq, cfg.scene)

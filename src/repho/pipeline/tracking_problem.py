@@ -33,7 +33,8 @@ from repho.task.reference import build_reference
 
 def build_problem(input_path: Path, fmt: str | None, cfg: RunConfig) -> TrainingProblem:
     """Load ``input_path`` and build everything the training of one policy needs."""
-    seq, _ = for_simulation(load_sequence(Path(input_path), fmt, LoadOptions()).sequence, cfg.scene.timestep, cfg.sim.substeps)
+    seq, _ = for_simulation(load_sequence(Path(input_path), fmt, LoadOptions()).sequence, cfg.scene.timestep,
+                            cfg.sim.substeps, cfg.input)
     scene = build_scene(seq, cfg.scene)
     reference = build_reference(seq, scene, cfg.task, cfg.rl.device)
     num_frames = reference.num_frames
