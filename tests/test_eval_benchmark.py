@@ -154,17 +154,3 @@ def test_cached_evaluations_of_an_older_version_are_redone(tmp_path):
     again = run_job(jobs[2], 1.0, None, "cpu", SMALL)
     assert again == payloads[2] and json.loads(path.read_text())["coverage"] == pytest.approx(80.0)
 
-
-def test_prepared_method_is_the_input_the_trackers_see(tmp_path):
-    from repho.pipeline.inputs import for_simulation
-    from repho.presets import preset
-
-    save(box_sequence(num_frames=30), tmp_path / "clip.npz")
-    plan = _plan(tmp_path, [tmp_path / "clip.npz"], methods=("kinematic", "prepared"))
-    jobs = plan_jobs(plan, prepare_inputs(plan))
-    rows = {job.method: run_job(job, 3.0, None, "cpu", SMALL) for job in jobs}
-    prepared_job = next(job for job in jobs if job.method == "prepared")
-    cfg = preset("cpu")
-    expected, _ = for_simulation(load(prepared_job.input_path), cfg.scene.timestep, cfg.sim.substeps, cfg.input)
-    np.testing.assert_allclose(load(prepared_job.run_dir / RESULT_NPZ).joint_rot, expected.joint_rot, atol=1e-6)
-    assert rows["prepared"]["accel_err_ms2"] < rows["kinematic"]["accel_err_ms2"]

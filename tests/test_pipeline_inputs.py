@@ -40,18 +40,23 @@ def test_replay_of_25fps_file_runs_at_control_rate(tmp_path, monkeypatch):
     assert any("resampled" in w for w in report["warnings"])
 
 
+PREPARED = InputConfig(low_pass_frames=2.0, level_fraction=0.5)
+"""The preparation docs/tracking.md measured (opt-in)."""
+
+
 def test_prepared_input_changes_and_says_so():
     seq = generate_example()
-    out, notes = for_simulation(seq, 1 / 60, 2, preset("cpu").input)
+    out, notes = for_simulation(seq, 1 / 60, 2, PREPARED)
     assert out is not seq and out.num_frames == seq.num_frames
     assert any("low-passed" in n for n in notes) and any("levelled" in n for n in notes)
     assert not np.allclose(out.joint_rot, seq.joint_rot)
 
 
-def test_paper_preset_leaves_the_input_as_it_is():
+def test_presets_leave_the_input_as_it_is():
     seq = generate_example()
-    out, notes = for_simulation(seq, 1 / 60, 2, preset("paper").input)
-    assert out is seq and notes == []
+    for name in ("paper", "cpu"):
+        out, notes = for_simulation(seq, 1 / 60, 2, preset(name).input)
+        assert out is seq and notes == []
 
 
 def test_stored_input_is_not_prepared_again():
@@ -68,9 +73,17 @@ def test_track_run_input_npz_is_the_prepared_sequence(tmp_path, monkeypatch):
     seq = generate_example().slice(0, 12)
     path = save(seq, tmp_path / "clip.npz")
     assert main(["track", str(path), "--out", str(tmp_path / "run"), "--no-video", "--max-frames", "3",
-                 "--samples", "8", "--elites", "2"]) == 0
+                 "--samples", "8", "--elites", "2", "--set", "input.low_pass_frames=2",
+                 "--set", "input.level_fraction=0.5"]) == 0
     stored = load(tmp_path / "run" / "input.npz")
-    expected, _ = for_simulation(seq, 1 / 60, 2, preset("cpu").input)
+    expected, _ = for_simulation(seq, 1 / 60, 2, PREPARED)
     np.testing.assert_allclose(stored.joint_rot, expected.joint_rot, atol=1e-6)
     np.testing.assert_allclose(stored.root_pos, expected.root_pos, atol=1e-6)
     assert not np.allclose(stored.joint_rot, seq.joint_rot, atol=1e-6)
+    from repho.pipeline.track import build_track_problem
+    from repho.presets import resolve
+
+    cfg = resolve("cpu", {"input.low_pass_frames": 2.0, "input.level_fraction": 0.5})
+    assert build_track_problem(stored, cfg, prepared=True).sequence is stored  # what repho pretrain does
+    again = build_track_problem(stored, cfg).sequence
+    assert not np.allclose(again.joint_rot, stored.joint_rot, atol=1e-6)  # preparing twice would change it

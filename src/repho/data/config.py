@@ -63,8 +63,8 @@ class InputConfig:
     (:func:`repho.pipeline.inputs.for_simulation`): a temporal low-pass (:mod:`repho.data.low_pass`),
     then levelling on the standing feet (:mod:`repho.data.level`). The run folder's ``input.npz`` is
     the prepared sequence, and everything downstream (tracking targets, the S.6 rules, errors
-    "against the input", kinematic fallback) uses it. The defaults (``paper()``) leave the input as
-    it is, as the paper does; ``cpu()`` turns on what docs/tracking.md measured to help."""
+    "against the input", kinematic fallback) uses it. Both presets leave the input as it is (the
+    paper prepares nothing; ``cpu()`` says why it does not either)."""
 
     low_pass_frames: float = 0.0
     """Gaussian sigma, in frames, of the low-pass of the human (root position and every joint's
@@ -104,6 +104,8 @@ class InputConfig:
 
     @classmethod
     def cpu(cls) -> InputConfig:
-        """A 2-frame low-pass and half the standing feet's tilt taken out (docs/tracking.md,
-        "Preparing a noisy input")."""
-        return cls(low_pass_frames=2.0, level_fraction=0.5)
+        """The input as it is, too: on the noisy example the preparation let the search walk
+        further, on a real clip's noisy version it made the search fail where the input as it is
+        was tracked to the end (docs/tracking.md, "Preparing a noisy input"), so it is opt-in
+        (``--set input.low_pass_frames=2 --set input.level_fraction=0.5``)."""
+        return cls()

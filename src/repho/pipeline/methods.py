@@ -2,9 +2,7 @@
 
 Each is ``fn(input_path, run_dir, budget_s, init, preset) -> None`` and leaves a finished run folder
 (:func:`repho.pipeline.run_result.write_run_result`). ``kinematic`` is the input itself;
-``prepared`` is the input after the preset's input preparation (:class:`repho.data.config.InputConfig`:
-the low-pass and levelling every simulating method tracks), not simulated, so a table shows what
-that step alone does to the errors; ``baseline``, ``recover`` and ``track`` call the train / recover / track (or baseline_search) pipelines'
+``baseline``, ``recover`` and ``track`` call the train / recover / track (or baseline_search) pipelines'
 ``run_for_benchmark`` entry point
 (same signature; docs/architecture.md), which each pipeline module provides.
 """
@@ -28,21 +26,6 @@ def kinematic(input_path: Path, run_dir: Path, budget_s: float, init: Path | Non
     write_run_result(run_dir, seq, seq, None, None)
 
 
-def prepared(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
-    """The input as the preset prepares it for simulation, as the output (no simulation; budget
-    and init unused)."""
-    from repho.pipeline.inputs import for_simulation
-    from repho.presets import resolve
-
-    cfg = resolve(preset)
-    seq, _ = for_simulation(load_sequence(input_path, None, LoadOptions()).sequence, cfg.scene.timestep,
-                            cfg.sim.substeps, cfg.input)
-    write_run_result(run_dir, seq, seq, None, None)
-
-
-KINEMATIC_METHODS: dict[str, MethodFn] = {"kinematic": kinematic, "prepared": prepared}
-"""Methods that simulate nothing."""
-
 PIPELINE_ENTRIES: dict[str, str | dict[str, str]] = {
     "baseline": {"ppo": "repho.pipeline.train", "sampling": "repho.pipeline.baseline_search"},
     "recover": {"ppo": "repho.pipeline.recover", "sampling": "repho.pipeline.recover_search"},
@@ -61,7 +44,7 @@ without restarts); ``recover`` is ``repho recover``
 on the same tracker; the ``recover_no_*`` methods are the ablations of the recovery on the
 sampling tracker."""
 
-METHODS = tuple(KINEMATIC_METHODS) + tuple(PIPELINE_ENTRIES)
+METHODS = ("kinematic",) + tuple(PIPELINE_ENTRIES)
 """Method names in table order."""
 
 
@@ -76,8 +59,8 @@ def _entry(name: str, spec: str) -> MethodFn:
 
 def method_fn(name: str) -> MethodFn:
     """The function of a method name; an unknown or unavailable method raises RephoError."""
-    if name in KINEMATIC_METHODS:
-        return KINEMATIC_METHODS[name]
+    if name == "kinematic":
+        return kinematic
     if name not in PIPELINE_ENTRIES:
         raise RephoError(f"--methods: unknown method {name!r}; choose from {', '.join(METHODS)}")
     spec = PIPELINE_ENTRIES[name]
