@@ -104,9 +104,9 @@ class InputConfig:
 
     @classmethod
     def cpu(cls) -> InputConfig:
-        """The input as it is, too: the preparation let the search walk the noisy example 6-15
-        frames further, did not make a real clip's noisy version reach its end more often (within
-        the search's seed-to-seed spread), and its levelling moves a real clip away from its clean
-        version (docs/tracking.md, "Preparing a noisy input"); so it is opt-in
-        (``--set input.low_pass_frames=2 --set input.level_fraction=0.5``)."""
+        """The input as it is, too: the preparation let the search walk the noisy example 6-33
+        frames further, did not make a real clip's noisy version reach its end more often with
+        ``repho track`` and halved what ``repho recover`` simulated of it, and its levelling moves
+        a real clip away from its clean version (docs/tracking.md, "Preparing a noisy input"); so
+        it is opt-in (``--set input.low_pass_frames=2 --set input.level_fraction=0.5``)."""
         return cls()
