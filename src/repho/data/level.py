@@ -27,6 +27,7 @@ from scipy.spatial.transform import Rotation
 
 from repho.data.config import InputConfig
 from repho.data.kinematics import forward_kinematics
+from repho.data.position_fit import align_vectors_batch
 from repho.data.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from repho.data.sequence import HOISequence
 from repho.data.skeleton import PARENTS
@@ -55,14 +56,12 @@ def stance_weights(heights: np.ndarray, band: tuple[float, float], max_height: f
 
 
 def tilt_to_vertical(normals: np.ndarray) -> np.ndarray:
-    """(..., 3) axis-angle of the smallest rotation that turns each unit ``normal`` onto +z
-    (zero for +z itself; -z, where the axis is undefined, gives a turn of pi about x)."""
+    """(..., 3) axis-angle of the smallest rotation that turns each ``normal`` onto +z (zero for
+    +z itself; -z gives a half turn), from :func:`repho.data.position_fit.align_vectors_batch`."""
     n = np.asarray(normals, dtype=np.float64)
-    axis = np.cross(n, np.array([0.0, 0.0, 1.0]))
-    size = np.linalg.norm(axis, axis=-1, keepdims=True)
-    angle = np.arctan2(size, n[..., 2:3])
-    unit = np.where(size > 1e-12, axis / np.maximum(size, 1e-12), np.array([1.0, 0.0, 0.0]))
-    return unit * angle
+    flat = n.reshape(-1, 3)
+    up = np.tile(np.array([0.0, 0.0, 1.0]), (flat.shape[0], 1))
+    return Rotation.from_matrix(align_vectors_batch(flat, up)).as_rotvec().reshape(n.shape)
 
 
 def bounded(rotvec: np.ndarray, max_angle: float) -> np.ndarray:
