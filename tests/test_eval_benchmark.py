@@ -153,4 +153,3 @@ def test_cached_evaluations_of_an_older_version_are_redone(tmp_path):
     path.write_text(json.dumps(old))
     again = run_job(jobs[2], 1.0, None, "cpu", SMALL)
     assert again == payloads[2] and json.loads(path.read_text())["coverage"] == pytest.approx(80.0)
-
