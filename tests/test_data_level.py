@@ -76,7 +76,7 @@ def test_a_held_object_turns_with_the_body():
     seq = standing_still()
     leaning = tilted(seq, [0.1, 0.0, 0.0], np.zeros(3)).replace(contact=np.ones((20, 2), bool))
     fixed, _ = level_sequence(leaning, CFG)
-    tilt, pivot, _ = ground_tilt(leaning, CFG)
+    tilt, pivot = ground_tilt(leaning, CFG)
     expected = pivot + np.einsum("tij,tj->ti", axis_angle_to_matrix(tilt), leaning.object_pos - pivot)
     np.testing.assert_allclose(fixed.object_pos, expected, atol=1e-6)
     np.testing.assert_allclose(fixed.object_rot, axis_angle_to_matrix(tilt) @ leaning.object_rot, atol=1e-6)

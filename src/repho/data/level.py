@@ -70,10 +70,9 @@ def bounded(rotvec: np.ndarray, max_angle: float) -> np.ndarray:
     return rotvec * np.minimum(1.0, max_angle / np.maximum(size, 1e-12))
 
 
-def ground_tilt(seq: HOISequence, cfg: InputConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def ground_tilt(seq: HOISequence, cfg: InputConfig) -> tuple[np.ndarray, np.ndarray]:
     """The correction of ``seq``'s tilt: (T, 3) axis-angle rotation (already scaled by
-    ``cfg.level_fraction``, smoothed and bounded), (T, 3) pivot (the standing feet) and the
-    (T, 2) stance weights."""
+    ``cfg.level_fraction``, smoothed and bounded) and (T, 3) pivot (the standing feet)."""
     positions, rotations = forward_kinematics(seq.root_pos, seq.joint_rot, seq.skeleton_offsets)
     weights = stance_weights(foot_heights(positions), cfg.stance_band, cfg.max_stance_height)
     sole_normals = np.stack([rotations[:, a, :, 2] for a in ANKLES], axis=1)
@@ -87,7 +86,7 @@ def ground_tilt(seq: HOISequence, cfg: InputConfig) -> tuple[np.ndarray, np.ndar
     if sigma > 0:
         tilt = gaussian_filter1d(tilt, sigma, axis=0, mode="nearest")
         pivot = gaussian_filter1d(pivot, sigma, axis=0, mode="nearest")
-    return bounded(cfg.level_fraction * tilt, np.radians(cfg.max_level_deg)), pivot, weights
+    return bounded(cfg.level_fraction * tilt, np.radians(cfg.max_level_deg)), pivot
 
 
 def turn_about(points: np.ndarray, rot: np.ndarray, pivot: np.ndarray) -> np.ndarray:
@@ -106,7 +105,7 @@ def held_weight(seq: HOISequence, sigma: float) -> np.ndarray:
 
 def level_sequence(seq: HOISequence, cfg: InputConfig) -> tuple[HOISequence, np.ndarray]:
     """``seq`` levelled on its standing feet, and the (T,) angle taken out, in degrees."""
-    tilt, pivot, weights = ground_tilt(seq, cfg)
+    tilt, pivot = ground_tilt(seq, cfg)
     rot = axis_angle_to_matrix(tilt)
     joint_rot = seq.joint_rot.astype(np.float64)
     joint_rot[:, 0] = matrix_to_axis_angle(rot @ axis_angle_to_matrix(joint_rot[:, 0]))

@@ -128,7 +128,7 @@ def replay(
     cfg = cfg or ReplayConfig()
     started = time.perf_counter()
     loaded = load_sequence(input_path, fmt, options or LoadOptions())
-    seq, resampled = for_simulation(loaded.sequence, cfg.scene.timestep, cfg.sim.substeps, cfg.input)
+    seq, input_notes = for_simulation(loaded.sequence, cfg.scene.timestep, cfg.sim.substeps, cfg.input)
     scene = build_scene(seq, cfg.scene)
     if cfg.video:
         check_rendering(scene.model, cfg.render)
@@ -139,7 +139,7 @@ def replay(
     finally:
         backend.close()
     first, notes = failure_frames(seq, rollout, cfg.task)
-    warnings = list(loaded.warnings) + resampled + notes
+    warnings = list(loaded.warnings) + input_notes + notes
     fired = [v for v in first.values() if v is not None]
     nonfinite = np.flatnonzero(~rollout.finite)
     report = {
