@@ -6,6 +6,8 @@ neither. Modules, in the order the data flows:
 
 - :mod:`repho.control.config` — :class:`TrackerConfig` (search sizes, offsets, cost weights);
 - :mod:`repho.control.offsets` — PD-target offsets per joint group, piecewise linear in time;
+- :mod:`repho.control.hand_space` — offsets along the hands' task space where they hold the object;
+- :mod:`repho.control.load`, :mod:`repho.control.grip` — feed-forwards for a held object's load and a grip;
 - :mod:`repho.control.cost` — the per-step tracking cost (pure torch functions);
 - :mod:`repho.control.candidates` — one batch of candidates simulated from elite states;
 - :mod:`repho.control.search` — windows, refinement rounds, elites, retries, backtracking;

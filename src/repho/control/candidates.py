@@ -18,6 +18,7 @@ import torch
 from repho.control import cost as C
 from repho.control.config import CostConfig, TrackerConfig
 from repho.control.grip import grip_offsets
+from repho.control.hand_space import hand_directions
 from repho.control.load import load_offsets
 from repho.sim.backend import SimBackend
 from repho.task import terminations as T
@@ -54,11 +55,16 @@ class CandidateSimulator:
     """Simulates batches of candidates of one reference and direction on one backend."""
 
     def __init__(self, backend: SimBackend, reference: Reference, task: TaskConfig, cost: CostConfig,
-                 body_masses: np.ndarray, substeps: int, target_bias: np.ndarray | None = None) -> None:
+                 body_masses: np.ndarray, substeps: int, target_bias: np.ndarray | None = None,
+                 hand_directions: np.ndarray | None = None) -> None:
         """``body_masses`` (52,) kg of the SMPL-H bodies; ``substeps`` physics steps per control step
         (for the physics-step count only); ``target_bias`` (T, 153) offsets added to every
-        candidate's PD targets at each reference frame (the load feed-forward), None for none."""
+        candidate's PD targets at each reference frame (the load feed-forward), None for none;
+        ``hand_directions`` (T, 7, 153) the task-space search directions of
+        :func:`repho.control.hand_space.hand_directions` (the search samples along them), None for
+        none."""
         self.backend = backend
+        self.hand_directions = hand_directions
         self.target_bias = None if target_bias is None else np.asarray(target_bias, dtype=np.float64)
         self.substeps = int(substeps)
         self.reference = reference
@@ -196,10 +202,17 @@ def root_velocity_table(reference: Reference) -> torch.Tensor:
 def make_simulator(backend: SimBackend, scene, reference: Reference, task: TaskConfig, cfg: TrackerConfig,
                    substeps: int) -> CandidateSimulator:
     """The :class:`CandidateSimulator` of a scene (a :class:`repho.assets.scene.Scene`): its body
-    masses and the feed-forwards of the reference, the load (``cfg.load_compensation``) and the
-    grip (``cfg.grip_force``)."""
+    masses, the feed-forwards of the reference, the load (``cfg.load_compensation``) and the
+    grip (``cfg.grip_force``), and the hands' task-space directions where ``cfg.hand_sigma`` or
+    ``cfg.squeeze_sigma`` is on."""
     masses = scene.model.body_mass[np.asarray(scene.joint_body)]
-    return CandidateSimulator(backend, reference, task, cfg.cost, masses, substeps, target_bias(scene, reference, cfg))
+    directions = None
+    if cfg.hand_sigma > 0 or cfg.squeeze_sigma > 0:
+        directions = hand_directions(scene.model, StateLayout.from_scene(scene),
+                                     reference.kinematic_states(np.arange(reference.num_frames), 1),
+                                     reference.contact.cpu().numpy())
+    return CandidateSimulator(backend, reference, task, cfg.cost, masses, substeps, target_bias(scene, reference, cfg),
+                              directions)
 
 
 def target_bias(scene, reference: Reference, cfg: TrackerConfig) -> np.ndarray | None:

@@ -141,6 +141,22 @@ class TrackerConfig:
     seed 0, one run each, 2026-12-18) and did not carry the example's lift (docs/tracking.md, "The
     grip feed-forward, measured")."""
 
+    hand_sigma: float = 0.02
+    """Metres: standard deviation of a hand's world displacement sampled where the reference has
+    that hand in contact (x, y, z each; turned into arm hinge offsets by :mod:`repho.control.hand_space`),
+    on top of the joint-space offsets; 0 turns it off. On by default: with it, clean OMOMO clips
+    reached their last frame in 9 of 12 runs (largebox 2/2, plasticbox_000 2/2, plasticbox_001 2/2,
+    largetable 2/3, woodchair 1/3), without it in 3 of 7 (plasticbox_001 0/2, largetable 0/2,
+    plasticbox_000 1/1, woodchair 2/2); the built-in example's lift fails either way (112-118
+    frames with it, 115-154 without); 2026-12-22, docs/tracking.md "The hands' task space"."""
+    squeeze_sigma: float = 0.0
+    """Metres: standard deviation of the squeeze sampled where both hands hold the object between
+    the palms (both palms moved towards each other along the grip line by the same amount,
+    :mod:`repho.control.hand_space`); 0 turns it off. Off by default: on the largetable it changed
+    nothing (its grip line does not pass through the table: the run equalled the one without it to
+    the last control step), and on the example its one paired run tracked 115 frames against 124
+    without it (docs/tracking.md)."""
+
     def __post_init__(self) -> None:
         if min(self.samples, self.elites, self.window, self.rounds, self.knots) < 1:
             raise RephoError("control config: samples, elites, window, rounds and knots must be >= 1")
@@ -150,6 +166,8 @@ class TrackerConfig:
             raise RephoError("control config: lookahead, retries and max_backtracks must be >= 0")
         if self.grip_force < 0:
             raise RephoError(f"control config: grip_force: {self.grip_force} < 0")
+        if self.hand_sigma < 0 or self.squeeze_sigma < 0:
+            raise RephoError("control config: hand_sigma and squeeze_sigma must be >= 0")
         if not 0 < self.refine_scale <= 1 or self.retry_sigma_scale < 1 or self.retry_sample_scale < 1:
             raise RephoError("control config: refine_scale in (0, 1], retry scales >= 1")
 

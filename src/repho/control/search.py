@@ -3,12 +3,13 @@
 At a window boundary the search holds K elite simulator states (full state rows) at one reference
 frame. For the window it simulates candidates that start from the elites round-robin
 (:mod:`repho.control.candidates`), their PD targets the reference plus offsets
-(:mod:`repho.control.offsets`): round 1 around each elite's own plan carried over from the last
-window, later rounds around the best candidates so far with smaller offsets (cross-entropy
-method). The K best survivors, over all rounds, become the next boundary's elites. When no
-candidate survives a window, it retries with wider offsets and more samples; when that fails too,
-it backtracks and searches the earlier windows again, wider and with fresh samples: one window
-back after the first failure at a frame, n windows after the n-th, up to
+(:mod:`repho.control.offsets`, plus, where switched on, displacements of the hands that hold the
+object, :mod:`repho.control.hand_space`): round 1 around each elite's own plan carried over from
+the last window, later rounds around the best candidates so far with smaller offsets
+(cross-entropy method). The K best survivors, over all rounds, become the next boundary's
+elites. When no candidate survives a window, it retries with wider offsets and more samples;
+when that fails too, it backtracks and searches the earlier windows again, wider and with fresh
+samples: one window back after the first failure at a frame, n windows after the n-th, up to
 :attr:`TrackerConfig.max_backtracks` windows over the clip; then it gives up and says where and why.
 
 Every random draw comes from a generator seeded by (seed, direction, frame, visit, retry, round,
@@ -26,6 +27,7 @@ import numpy as np
 
 from repho.control.candidates import BatchOutcome, CandidateSimulator
 from repho.control.config import TrackerConfig
+from repho.control.hand_space import direction_sigmas, knot_frames, sample_task_offsets
 from repho.control.offsets import hinge_sigmas, interpolation_matrix, offsets_over_horizon, sample_knots, shifted_mean
 from repho.control.result import TrackResult
 
@@ -278,7 +280,12 @@ class SamplingTracker:
                               weights)[0]
             for node in elite_nodes
         ])
-        sigma = self.sigma * cfg.retry_sigma_scale ** level
+        retry_scale = cfg.retry_sigma_scale ** level
+        sigma = self.sigma * retry_scale
+        task_dirs, task_sigma = None, direction_sigmas(cfg.hand_sigma, cfg.squeeze_sigma)
+        if self.sim.hand_directions is not None and task_sigma.any():
+            task_dirs = self.sim.hand_directions[knot_frames(f, direction, cfg.knots, horizon,
+                                                             self.sim.hand_directions.shape[0])]
         batches = cfg.retry_sample_scale ** level
         n = cfg.samples
         steps_before, physics_before = self.sim.control_steps, self.sim.physics_steps
@@ -297,7 +304,10 @@ class SamplingTracker:
                     elite = pool.elite[parent]
                     mean = pool.knots[parent]
                     noise_scale = np.ones((n, 1, 1))
-                knots = sample_knots(rng, mean, sigma * cfg.refine_scale ** rnd * noise_scale)
+                scale = cfg.refine_scale ** rnd * noise_scale
+                knots = sample_knots(rng, mean, sigma * scale)
+                if task_dirs is not None:  # drawn after the joint noise: off, the draws are unchanged
+                    knots = knots + scale * sample_task_offsets(rng, task_dirs, task_sigma * retry_scale, n)
                 out = self.sim.run(elite_states[elite], elite_counters[elite], f, direction,
                                    offsets_over_horizon(knots, weights), window)
                 for rule in out.failed_rule[~out.alive]:
