@@ -146,8 +146,8 @@ class TrackerConfig:
     that hand in contact (x, y, z each; turned into arm hinge offsets by :mod:`repho.control.hand_space`),
     on top of the joint-space offsets; 0 turns it off. On by default: with it, clean OMOMO clips
     reached their last frame in 10 of 13 runs (largebox 2/2, plasticbox_000 2/2, plasticbox_001 3/3,
-    largetable 2/3, woodchair 1/3), without it in 3 of 8 (plasticbox_001 0/2, largetable 0/3,
-    plasticbox_000 1/1, woodchair 2/2); the built-in example's lift fails either way (112-118
+    largetable 2/3, woodchair 1/3), without it in 3 of 10 (plasticbox_001 0/2, largetable 0/3,
+    plasticbox_000 1/2, woodchair 2/3); the built-in example's lift fails either way (112-118
     frames with it, 115-154 without); 2026-12-22, docs/tracking.md "The hands' task space"."""
     squeeze_sigma: float = 0.0
     """Metres: standard deviation of the squeeze sampled where both hands hold the object between
