@@ -45,6 +45,15 @@ def object_between(model: mujoco.MjModel, data: mujoco.MjData, a: np.ndarray, b:
     return True
 
 
+def palm_points(model: mujoco.MjModel, data: mujoco.MjData, state: np.ndarray, wrists: list[int]) -> list[np.ndarray]:
+    """The (3,) world centre of each wrist body in ``wrists`` (the palms) at ``state``; leaves
+    ``data`` holding that state's kinematics (for Jacobians and rays at it)."""
+    mujoco.mj_setState(model, data, state, STATE_SPEC)
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    return [data.xipos[w].copy() for w in wrists]
+
+
 def grip_offsets(model: mujoco.MjModel, layout: StateLayout, states: np.ndarray, contact: np.ndarray,
                  force: float) -> tuple[np.ndarray, np.ndarray]:
     """(T, 153) PD-target offsets squeezing the object between the palms, and (T,) bool the frames
@@ -68,10 +77,7 @@ def grip_offsets(model: mujoco.MjModel, layout: StateLayout, states: np.ndarray,
     jac = np.zeros((3, model.nv))
     wrists = [model.body(name).id for name in WRISTS]
     for t in np.flatnonzero(np.asarray(contact).all(axis=1)):
-        mujoco.mj_setState(model, data, states[t], STATE_SPEC)
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        palms = [data.xipos[w].copy() for w in wrists]
+        palms = palm_points(model, data, states[t], wrists)
         if not object_between(model, data, palms[0], palms[1]):
             continue
         gripped[t] = True

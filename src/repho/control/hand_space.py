@@ -26,10 +26,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from repho.control.grip import object_between
+from repho.control.grip import object_between, palm_points
 from repho.control.load import WRISTS
 from repho.data.skeleton import JOINT_NAMES
-from repho.sim.state import STATE_SPEC, StateLayout
+from repho.sim.state import StateLayout
 
 ARM_JOINTS = (("L_Thorax", "L_Shoulder", "L_Elbow"), ("R_Thorax", "R_Shoulder", "R_Elbow"))
 """SMPL-H joints whose hinges move each palm (left, right: collar, shoulder, elbow); the wrists keep
@@ -82,10 +82,7 @@ def hand_directions(model: mujoco.MjModel, layout: StateLayout, states: np.ndarr
     jac = np.zeros((3, model.nv))
     wrists = [model.body(name).id for name in WRISTS]
     for t in np.flatnonzero(np.asarray(contact).any(axis=1)):
-        mujoco.mj_setState(model, data, states[t], STATE_SPEC)
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
-        palms = [data.xipos[w].copy() for w in wrists]
+        palms = palm_points(model, data, states[t], wrists)
         per_hand = []
         for h in (0, 1):
             mujoco.mj_jac(model, data, jac, None, palms[h], wrists[h])
