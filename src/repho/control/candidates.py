@@ -20,6 +20,7 @@ from repho.control.config import CostConfig, TrackerConfig
 from repho.control.grip import grip_offsets
 from repho.control.hand_space import hand_directions
 from repho.control.load import load_offsets
+from repho.control.reach import reach_offsets
 from repho.sim.backend import SimBackend
 from repho.task import terminations as T
 from repho.task.config import TaskConfig
@@ -56,16 +57,22 @@ class CandidateSimulator:
 
     def __init__(self, backend: SimBackend, reference: Reference, task: TaskConfig, cost: CostConfig,
                  body_masses: np.ndarray, substeps: int, target_bias: np.ndarray | None = None,
-                 hand_directions: np.ndarray | None = None) -> None:
+                 hand_directions: np.ndarray | None = None, reach_bias: np.ndarray | None = None) -> None:
         """``body_masses`` (52,) kg of the SMPL-H bodies; ``substeps`` physics steps per control step
         (for the physics-step count only); ``target_bias`` (T, 153) offsets added to every
         candidate's PD targets at each reference frame (the load feed-forward), None for none;
         ``hand_directions`` (T, 7, 153) the task-space search directions of
         :func:`repho.control.hand_space.hand_directions` (the search samples along them), None for
-        none."""
+        none; ``reach_bias`` (T, 153) the reach feed-forward of :mod:`repho.control.reach`, added
+        like ``target_bias`` but only on frames whose target is still the input's (see
+        :meth:`targets_changed`), None for none."""
         self.backend = backend
         self.hand_directions = hand_directions
         self.target_bias = None if target_bias is None else np.asarray(target_bias, dtype=np.float64)
+        self.reach_bias = None if reach_bias is None else np.asarray(reach_bias, dtype=np.float64)
+        self.reach_kept = np.ones((2, reference.num_frames), dtype=bool)
+        """Per direction (:func:`repho.task.reference.direction_index`) and frame, whether the reach
+        feed-forward applies (False where a B_track update put a simulated state in the target)."""
         self.substeps = int(substeps)
         self.reference = reference
         self.task = task
@@ -79,18 +86,29 @@ class CandidateSimulator:
         self.control_steps = 0
         """Candidate control steps simulated so far."""
 
-    def targets_changed(self) -> None:
+    def targets_changed(self, replaced: np.ndarray | None = None) -> None:
         """Call after the reference's targets were replaced (B_track update): the reference root
-        velocities of the cost are derived from them."""
+        velocities of the cost are derived from them. ``replaced`` (2, T) bool, per direction, the
+        frames whose target is now a simulated state: the reach feed-forward, computed on the
+        input's hands and object, no longer applies there (a simulated hand already is where the
+        physics put it); None leaves that as it was."""
         self.root_velocity = root_velocity_table(self.reference)
+        if replaced is not None:
+            replaced = np.asarray(replaced, dtype=bool)
+            if replaced.shape != self.reach_kept.shape:
+                raise ValueError(f"replaced frames of shape {replaced.shape}, expected {self.reach_kept.shape}")
+            self.reach_kept = ~replaced
 
     def nominal_targets(self, reached: int, direction: int) -> np.ndarray:
         """(153,) float64 PD targets of a zero offset on the step that reaches frame ``reached``:
-        the reference's hinges there, plus the load feed-forward (a candidate's targets are these
-        plus its offsets)."""
-        nominal = self.reference.hinge[int(direction_index(direction)), reached].reshape(-1).double().numpy()
+        the reference's hinges there, plus the feed-forwards (a candidate's targets are these plus
+        its offsets)."""
+        d = int(direction_index(direction))
+        nominal = self.reference.hinge[d, reached].reshape(-1).double().numpy()
         if self.target_bias is not None:
             nominal = nominal + self.target_bias[reached]
+        if self.reach_bias is not None and self.reach_kept[d, reached]:
+            nominal = nominal + self.reach_bias[reached]
         return nominal
 
     def run(self, states: np.ndarray, counters: np.ndarray, frame: int, direction: int,
@@ -202,17 +220,22 @@ def root_velocity_table(reference: Reference) -> torch.Tensor:
 def make_simulator(backend: SimBackend, scene, reference: Reference, task: TaskConfig, cfg: TrackerConfig,
                    substeps: int) -> CandidateSimulator:
     """The :class:`CandidateSimulator` of a scene (a :class:`repho.assets.scene.Scene`): its body
-    masses, the feed-forwards of the reference, the load (``cfg.load_compensation``) and the
-    grip (``cfg.grip_force``), and the hands' task-space directions where ``cfg.hand_sigma`` or
-    ``cfg.squeeze_sigma`` is on."""
+    masses, the feed-forwards of the reference, the load (``cfg.load_compensation``), the grip
+    (``cfg.grip_force``) and the reach to the object's surface (``cfg.reach_surface``), and the
+    hands' task-space directions where ``cfg.hand_sigma`` or ``cfg.squeeze_sigma`` is on."""
     masses = scene.model.body_mass[np.asarray(scene.joint_body)]
+    layout = StateLayout.from_scene(scene)
+    states = reference.kinematic_states(np.arange(reference.num_frames), 1)
+    contact = reference.contact.cpu().numpy()
     directions = None
     if cfg.hand_sigma > 0 or cfg.squeeze_sigma > 0:
-        directions = hand_directions(scene.model, StateLayout.from_scene(scene),
-                                     reference.kinematic_states(np.arange(reference.num_frames), 1),
-                                     reference.contact.cpu().numpy())
+        directions = hand_directions(scene.model, layout, states, contact)
+    reach = None
+    if cfg.reach_surface:
+        reach = reach_offsets(scene.model, layout, states, contact, cfg.reach_gap, cfg.reach_max_shift,
+                              cfg.reach_smoothing_frames)
     return CandidateSimulator(backend, reference, task, cfg.cost, masses, substeps, target_bias(scene, reference, cfg),
-                              directions)
+                              directions, reach)
 
 
 def target_bias(scene, reference: Reference, cfg: TrackerConfig) -> np.ndarray | None:

@@ -157,6 +157,20 @@ class TrackerConfig:
     the last control step), and on the example its one paired run tracked 115 frames against 124
     without it (docs/tracking.md)."""
 
+    reach_surface: bool = False
+    """Add the feed-forward offsets that move each palm the reference says holds the object onto
+    the object's surface (:mod:`repho.control.reach`: signed distance ``reach_gap``) to every
+    candidate's PD targets. docs/tracking.md, "Reaching the object's surface"."""
+    reach_gap: float = -0.025
+    """Metres: the palm geom's signed distance to the object that ``reach_surface`` aims for
+    (negative: inside). -2.5 cm: the clean OMOMO clips' own palms lie 2.4-3.3 cm inside the
+    object on their contact frames (sub8_largebox_000, sub2_largetable_000; 2026-12-22)."""
+    reach_max_shift: float = 0.10
+    """Metres: the longest palm displacement ``reach_surface`` asks for."""
+    reach_smoothing_frames: float = 2.0
+    """Standard deviation (frames) of the Gaussian over ``reach_surface``'s palm displacements
+    (grasp onsets become ramps; the input's per-frame object jitter does not reach the arms); 0 none."""
+
     def __post_init__(self) -> None:
         if min(self.samples, self.elites, self.window, self.rounds, self.knots) < 1:
             raise RephoError("control config: samples, elites, window, rounds and knots must be >= 1")
@@ -166,6 +180,8 @@ class TrackerConfig:
             raise RephoError("control config: lookahead, retries and max_backtracks must be >= 0")
         if self.grip_force < 0:
             raise RephoError(f"control config: grip_force: {self.grip_force} < 0")
+        if self.reach_max_shift < 0 or self.reach_smoothing_frames < 0:
+            raise RephoError("control config: reach_max_shift and reach_smoothing_frames must be >= 0")
         if self.hand_sigma < 0 or self.squeeze_sigma < 0:
             raise RephoError("control config: hand_sigma and squeeze_sigma must be >= 0")
         if not 0 < self.refine_scale <= 1 or self.retry_sigma_scale < 1 or self.retry_sample_scale < 1:
