@@ -3,6 +3,8 @@ when a target or a contact point (the cost's Eq. 10 term) it read changes."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from repho.assets.scene import build_scene
@@ -20,13 +22,13 @@ T = 16
 TC = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=1)
 
 
-def _tracker() -> SearchTracker:
+def _tracker(tc: TrackerConfig = TC, first: int = 0) -> SearchTracker:
     cfg = resolve("cpu")
-    seq = generate_example().slice(0, T)
+    seq = generate_example().slice(first, first + T)
     scene = build_scene(seq, cfg.scene)
     ref = build_reference(seq, scene, cfg.task)
-    sim = make_simulator(make_backend(scene, TC.samples, SimConfig()), scene, ref, cfg.task, TC, cfg.sim.substeps)
-    return SearchTracker(sim, TC, ref, StateTargets(scene), StateLayout.from_scene(scene).qvel, lambda s: s,
+    sim = make_simulator(make_backend(scene, tc.samples, SimConfig()), scene, ref, cfg.task, tc, cfg.sim.substeps)
+    return SearchTracker(sim, tc, ref, StateTargets(scene), StateLayout.from_scene(scene).qvel, lambda s: s,
                          cfg.task.contact_point_distance, seed=0)
 
 
@@ -123,3 +125,23 @@ def test_the_search_cost_pays_for_hands_away_from_their_contact_points():
     extra = paired.step_cost - plain.step_cost
     assert (extra[:, 1:] > 0).all()  # frames 2.. (steps 1, 2) are labelled: the hands are cm from point 0
     assert (extra < cfg.control.cost.contact_point * 1.0).all()  # E^cp < 1 m^2 here
+
+
+def test_a_tracking_target_update_drops_the_reach_feed_forward_there_and_the_state_keeps_it_dropped():
+    tc = dataclasses.replace(TC, reach_surface=True)
+    tracker = _tracker(tc, first=84)  # the example's hands take the box at frame 86
+    held = np.flatnonzero(np.abs(tracker.sim.reach_bias).sum(axis=1) > 1e-6)
+    assert held.size >= 2, "the hands should reach for the box"
+    f, g = int(held[0]), int(held[-1])
+
+    def offset(frame):
+        return tracker.sim.nominal_targets(frame, 1) - tracker.reference.hinge[0, frame].reshape(-1).double().numpy()
+
+    before, other = offset(f), offset(g)
+    tracker.set_tracking_target(1, np.array([f]), tracker.reference.kinematic_states(np.array([f]), 1), 1)
+    np.testing.assert_allclose(offset(f), before - tracker.sim.reach_bias[f], atol=1e-12)
+    np.testing.assert_array_equal(offset(g), other)
+    assert tracker.sim.reach_kept[1, f] and not tracker.sim.reach_kept[0, f]  # the backward target kept
+    fresh = _tracker(tc, first=84)
+    fresh.load_state_arrays(tracker.state_arrays(), "<test>")
+    np.testing.assert_array_equal(fresh.sim.reach_kept, tracker.sim.reach_kept)
