@@ -100,10 +100,11 @@ def test_repho_bench_tracker_reports_a_ratio_against_raw_rollout(capsys):
 
 def test_benchmark_method_track_leaves_a_finished_run(tmp_path):
     from repho.pipeline.methods import method_fn
+    from repho.presets import resolve
 
     short = tmp_path / "short.npz"
     save(generate_example().slice(0, 5), short)
-    method_fn("track")(short, tmp_path / "run", 60.0, None, "cpu")
+    method_fn("track")(short, tmp_path / "run", 60.0, None, resolve("cpu"))
     res = read_run_result(tmp_path / "run")
     assert res.simulated.all() and res.output.num_frames == 5
 

@@ -19,7 +19,9 @@ from repho.pipeline.benchmark import BenchmarkPlan, benchmark, clip_names, plan_
 from repho.pipeline.jobs import METRICS_JSON, Job, Resources, run_job, run_jobs
 from repho.pipeline.methods import check_methods
 from repho.pipeline.run_result import RESULT_NPZ, write_run_result
+from repho.presets import resolve
 
+CPU = resolve("cpu")
 SMALL = dataclasses.replace(METRICS, surface_samples=400, align_samples=100, failure_object_points=64)
 
 
@@ -44,9 +46,9 @@ def test_inputs_and_jobs_are_resumable(tmp_path):
     before = noisy.stat().st_mtime_ns
     assert prepare_inputs(plan) == inputs and noisy.stat().st_mtime_ns == before
     job, = plan_jobs(plan, inputs)
-    first = run_job(job, 3.0, None, "cpu", SMALL)
+    first = run_job(job, 3.0, None, CPU, SMALL)
     stamps = [(job.run_dir / f).stat().st_mtime_ns for f in (RESULT_NPZ, METRICS_JSON)]
-    assert run_job(job, 3.0, None, "cpu", SMALL) == first
+    assert run_job(job, 3.0, None, CPU, SMALL) == first
     assert [(job.run_dir / f).stat().st_mtime_ns for f in (RESULT_NPZ, METRICS_JSON)] == stamps
     assert first["sr_f"] == 100.0 and first["mpjpe_world_cm"] > 0
 
@@ -64,7 +66,7 @@ def test_benchmark_and_batch_on_one_local_ray(tmp_path):
                         resources, SMALL)
         bad = Job("bad", "kinematic", tmp_path / "missing.npz", None, tmp_path / "bad_run")
         with pytest.raises(RephoError, match="kinematic/bad: .*missing.npz"):
-            run_jobs([bad], 1.0, None, "cpu", resources, SMALL)
+            run_jobs([bad], 1.0, None, CPU, resources, SMALL)
     finally:
         ray.shutdown()
     out = plan.out
@@ -77,6 +79,31 @@ def test_benchmark_and_batch_on_one_local_ray(tmp_path):
     row = summary["methods"]["kinematic"]
     assert row["sr_f"] == 100.0 and row["human_cd_cm"] is None  # no ground truth in a batch
     assert (tmp_path / "batch" / "runs" / "kinematic" / "clip" / "metrics.json").is_file()
+
+
+def test_benchmark_overrides_reach_every_method_and_a_bad_key_stops_before_any_work(tmp_path, monkeypatch):
+    from repho.pipeline.benchmark import config_label
+
+    save(box_sequence(num_frames=20), tmp_path / "clip.npz")
+    seen = []
+
+    def run_jobs_stub(jobs, budget_s, init, run_cfg, *args, **kwargs):
+        seen.append((sorted({job.method for job in jobs}), run_cfg))
+        raise RephoError("stopped before running")
+
+    monkeypatch.setattr("repho.pipeline.benchmark.run_jobs", run_jobs_stub)
+    resources = Resources(cpus_per_job=1, gpus_per_job=0, address=None, local_cpus=1)
+    plan = dataclasses.replace(_plan(tmp_path, [tmp_path / "clip.npz"], methods=("kinematic", "track")),
+                               overrides={"control.reach_surface": True})
+    with pytest.raises(RephoError, match="stopped before running"):
+        benchmark(plan, resources, SMALL)
+    assert seen[0][0] == ["kinematic", "track"] and seen[0][1].control.reach_surface is True
+    assert CPU.control.reach_surface is False
+    bad = dataclasses.replace(plan, out=tmp_path / "bad", overrides={"control.no_such_key": 1})
+    with pytest.raises(RephoError, match="no_such_key"):
+        benchmark(bad, resources, SMALL)
+    assert not (tmp_path / "bad").exists() and len(seen) == 1
+    assert config_label("cpu", {"control.reach_surface": True}) == "preset cpu, --set control.reach_surface=true"
 
 
 @pytest.mark.slow
@@ -107,7 +134,7 @@ def _synthetic_runs(tmp_path):
         else:
             write_run_result(run_dir, add_noise(gt, "low", 10 + k), noisy, masks[method], np.asarray(noisy.contact))
         jobs.append(Job("clip", method, noisy_path, gt_path, run_dir))
-    payloads = [run_job(job, 1.0, None, "cpu", SMALL) for job in jobs]
+    payloads = [run_job(job, 1.0, None, CPU, SMALL) for job in jobs]
     return jobs, payloads
 
 
@@ -151,5 +178,5 @@ def test_cached_evaluations_of_an_older_version_are_redone(tmp_path):
     path = jobs[2].run_dir / METRICS_JSON
     old = {k: v for k, v in payloads[2].items() if k not in ("evaluation_version", "coverage")}
     path.write_text(json.dumps(old))
-    again = run_job(jobs[2], 1.0, None, "cpu", SMALL)
+    again = run_job(jobs[2], 1.0, None, CPU, SMALL)
     assert again == payloads[2] and json.loads(path.read_text())["coverage"] == pytest.approx(80.0)

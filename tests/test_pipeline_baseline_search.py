@@ -33,15 +33,14 @@ def test_negative_values_are_refused():
         SearchRecoveryConfig(max_epochs=-1)
 
 
-def test_run_for_benchmark_writes_a_result_without_epochs(tmp_path, monkeypatch):
+def test_run_for_benchmark_writes_a_result_without_epochs(tmp_path):
     small = resolve("cpu")
     import dataclasses
 
     small = dataclasses.replace(small, control=dataclasses.replace(small.control, samples=16, elites=4, rounds=1,
                                                                    lookahead=3))
-    monkeypatch.setattr("repho.presets.resolve", lambda preset: small)
     save(generate_example().slice(0, FRAMES), tmp_path / "ex.npz")
-    baseline_search.run_for_benchmark(tmp_path / "ex.npz", tmp_path / "run", 60.0, None, "cpu")
+    baseline_search.run_for_benchmark(tmp_path / "ex.npz", tmp_path / "run", 60.0, None, small)
     summary = json.loads((tmp_path / "run" / "result.json").read_text())
     assert summary["epochs"] == 0
     assert json.loads((tmp_path / "run" / "recovery_log.json").read_text()) == []

@@ -7,7 +7,7 @@ from pathlib import Path
 import typer
 
 from repho.cli.output import emit
-from repho.cli.shared_options import INIT_HELP
+from repho.cli.shared_options import INIT_HELP, METHODS_SET_HELP
 
 BODY_HELP = ("Folder of SMPL-H model files (or $REPHO_BODY_MODELS): the human surface becomes the SMPL-H "
              "mesh instead of the humanoid's collision geoms.")
@@ -33,6 +33,12 @@ def _resources(address: str | None, cpus: int | None, cpus_per_run: float, gpus_
     from repho.pipeline.jobs import Resources
 
     return Resources(cpus_per_job=cpus_per_run, gpus_per_job=gpus_per_run, address=address, local_cpus=cpus)
+
+
+def _overrides(items: list[str]) -> dict:
+    from repho.presets import parse_overrides
+
+    return parse_overrides(items)
 
 
 def _progress(job, payload) -> None:
@@ -97,7 +103,8 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., "--out", help="Output folder (resumable)."),
         init: Path = typer.Option(None, "--init", help="The learning methods' pi_pre. " + INIT_HELP),
         seed: int = typer.Option(0, "--seed", help="Noise seed (clip k uses seed + k)."),
-        preset: str = typer.Option("cpu", "--preset", help="Config preset of the learning methods."),
+        preset: str = typer.Option("cpu", "--preset", help="Config preset of the methods."),
+        overrides: list[str] = typer.Option([], "--set", help=METHODS_SET_HELP),
         address: str = typer.Option(None, "--address", help="Ray cluster address (default: a local Ray)."),
         cpus: int = typer.Option(None, "--cpus", help="CPUs of the local Ray instance (default: all)."),
         cpus_per_run: float = typer.Option(1.0, "--cpus-per-run", help="CPUs each run asks Ray for."),
@@ -109,7 +116,8 @@ def register(app: typer.Typer) -> None:
         from repho.pipeline.benchmark import BenchmarkPlan, benchmark
 
         plan = BenchmarkPlan(clips=_paths(clips, ctx.args), noise=noise, seed=seed, budget_minutes=budget,
-                             methods=_methods(methods), out=out, init=init, preset=preset, body_models=body_models)
+                             methods=_methods(methods), out=out, init=init, preset=preset,
+                             overrides=_overrides(overrides), body_models=body_models)
         table = benchmark(plan, _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress)
         emit(table, as_json, [(out / "table.md").read_text().rstrip()])
 
@@ -122,6 +130,7 @@ def register(app: typer.Typer) -> None:
         budget: float = typer.Option(60.0, "--budget", help="Minutes per (sequence, method) run."),
         init: Path = typer.Option(None, "--init", help=INIT_HELP),
         preset: str = typer.Option("cpu", "--preset", help="Config preset."),
+        overrides: list[str] = typer.Option([], "--set", help=METHODS_SET_HELP),
         address: str = typer.Option(None, "--address", help="Ray cluster address (default: a local Ray)."),
         cpus: int = typer.Option(None, "--cpus", help="CPUs of the local Ray instance (default: all)."),
         cpus_per_run: float = typer.Option(1.0, "--cpus-per-run", help="CPUs each run asks Ray for."),
@@ -134,5 +143,5 @@ def register(app: typer.Typer) -> None:
 
         table = batch(_paths(inputs, ctx.args), out, _methods(methods), budget, init, preset,
                       _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress,
-                      body_models=body_models)
+                      body_models=body_models, overrides=_overrides(overrides))
         emit(table, as_json, [(out / "table.md").read_text().rstrip()])

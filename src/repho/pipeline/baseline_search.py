@@ -29,11 +29,10 @@ def baseline_config(cfg: RunConfig) -> RunConfig:
         cfg.search_recovery, tracker="sampling", max_epochs=0, restart_min_length=0))
 
 
-def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig) -> None:
     """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): the baseline within
     ``budget_s`` (``init`` unused: the tracker learns nothing). No video. A folder that already
     holds the run is resumed like a recovery's."""
     from repho.pipeline.recover_search import benchmark_run
-    from repho.presets import resolve
 
-    benchmark_run(input_path, run_dir, budget_s, baseline_config(resolve(preset)))
+    benchmark_run(input_path, run_dir, budget_s, baseline_config(cfg))

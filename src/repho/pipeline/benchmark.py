@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,7 @@ from repho.eval.success import counted_segment, intersection, segments
 from repho.pipeline.evaluate import accuracy_on_run
 from repho.pipeline.jobs import Job, Resources, load_curves, run_jobs
 from repho.pipeline.methods import check_methods
+from repho.presets import resolve
 from repho.utils.atomic import write_text_atomic
 
 
@@ -75,9 +76,16 @@ class BenchmarkPlan:
     init: Path | None
     """Pre-trained policy checkpoint (pi_pre) handed to the learning methods."""
     preset: str
-    """Config preset of the learning methods."""
+    """Config preset of the methods."""
+    overrides: dict[str, Any] = field(default_factory=dict)
+    """Dotted-key config overrides (``--set``) on top of ``preset``, the same for every method."""
     body_models: Path | None = None
     """SMPL-H model folder: human metrics on the SMPL-H mesh (None: the humanoid's collision geoms)."""
+
+
+def config_label(preset: str, overrides: dict[str, Any]) -> str:
+    """The config a table was made with, for its title: ``preset cpu`` and any ``--set`` overrides."""
+    return f"preset {preset}" + "".join(f", --set {k}={json.dumps(v)}" for k, v in overrides.items())
 
 
 def clip_names(paths: tuple[Path, ...]) -> list[str]:
@@ -231,10 +239,12 @@ def benchmark(plan: BenchmarkPlan, resources: Resources, cfg: MetricConfig = MET
     missing = [str(c) for c in plan.clips if not Path(c).exists()]
     if missing:
         raise RephoError(f"--clips: {missing[0]}: not found" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
+    run_cfg = resolve(plan.preset, plan.overrides)
     inputs = prepare_inputs(plan)
     jobs = plan_jobs(plan, inputs)
-    payloads = run_jobs(jobs, plan.budget_minutes * 60.0, plan.init, plan.preset, resources, cfg, on_done,
+    payloads = run_jobs(jobs, plan.budget_minutes * 60.0, plan.init, run_cfg, resources, cfg, on_done,
                         plan.body_models)
     fps_of = {name: load(gt).fps for name, gt, _ in inputs}
-    title = f"Benchmark: {len(inputs)} clips, noise {plan.noise}, budget {plan.budget_minutes:g} min per run"
+    title = (f"Benchmark: {len(inputs)} clips, noise {plan.noise}, budget {plan.budget_minutes:g} min per run, "
+             f"{config_label(plan.preset, plan.overrides)}")
     return write_report(plan.out, plan.methods, jobs, payloads, fps_of, title, cfg, plan.body_models)

@@ -21,6 +21,7 @@ from repho.eval.config import METRICS, MetricConfig
 from repho.pipeline.evaluate import evaluate_path, summary
 from repho.pipeline.methods import method_fn
 from repho.pipeline.run_result import RESULT_NPZ, is_run_folder
+from repho.presets import RunConfig
 from repho.utils.atomic import atomic_path, write_text_atomic
 
 METRICS_JSON = "metrics.json"
@@ -62,15 +63,16 @@ class Resources:
     """CPUs the local Ray instance may use (None: all); ignored with ``address``."""
 
 
-def run_job(job: Job, budget_s: float, init: Path | None, preset: str, cfg: MetricConfig = METRICS,
+def run_job(job: Job, budget_s: float, init: Path | None, run_cfg: RunConfig, cfg: MetricConfig = METRICS,
             body_models: Path | None = None) -> dict[str, Any]:
     """Run (unless finished) and evaluate (unless cached) one job; returns its metrics payload.
 
-    ``body_models``: SMPL-H model folder for the mesh human surface (None: collision geoms).
+    ``run_cfg``: the methods' resolved config (preset and ``--set`` overrides); ``body_models``:
+    SMPL-H model folder for the mesh human surface (None: collision geoms).
     """
     run_dir = Path(job.run_dir)
     if not is_run_folder(run_dir):
-        method_fn(job.method)(Path(job.input_path), run_dir, budget_s, init, preset)
+        method_fn(job.method)(Path(job.input_path), run_dir, budget_s, init, run_cfg)
     metrics_path, curves_path = run_dir / METRICS_JSON, run_dir / CURVES_NPZ
     result_time = (run_dir / RESULT_NPZ).stat().st_mtime
     if metrics_path.is_file() and curves_path.is_file() and metrics_path.stat().st_mtime >= result_time:
@@ -92,7 +94,7 @@ def load_curves(job: Job) -> dict[str, np.ndarray]:
         return {k: npz[k] for k in npz.files}
 
 
-def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, preset: str, resources: Resources,
+def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, run_cfg: RunConfig, resources: Resources,
              cfg: MetricConfig = METRICS, on_done=None, body_models: Path | None = None) -> list[dict[str, Any]]:
     """Run every job as a Ray task; results in job order. ``on_done(job, payload)`` after each.
 
@@ -112,7 +114,7 @@ def run_jobs(jobs: list[Job], budget_s: float, init: Path | None, preset: str, r
         started = True
     try:
         remote = ray.remote(run_job).options(num_cpus=resources.cpus_per_job, num_gpus=resources.gpus_per_job)
-        pending = {remote.remote(job, budget_s, init, preset, cfg, body_models): i for i, job in enumerate(jobs)}
+        pending = {remote.remote(job, budget_s, init, run_cfg, cfg, body_models): i for i, job in enumerate(jobs)}
         results: list[dict[str, Any] | None] = [None] * len(jobs)
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)

@@ -1,6 +1,7 @@
 """The methods ``repho benchmark`` / ``repho batch`` can run on one input, by name.
 
-Each is ``fn(input_path, run_dir, budget_s, init, preset) -> None`` and leaves a finished run folder
+Each is ``fn(input_path, run_dir, budget_s, init, cfg) -> None`` (``cfg`` the resolved
+:class:`repho.presets.RunConfig`, the same for every method of a run) and leaves a finished run folder
 (:func:`repho.pipeline.run_result.write_run_result`). ``kinematic`` is the input itself;
 ``baseline``, ``recover`` and ``track`` call the train / recover / track (or baseline_search) pipelines'
 ``run_for_benchmark`` entry point
@@ -16,12 +17,13 @@ from pathlib import Path
 from repho.data.loaders.registry import LoadOptions, load_sequence
 from repho.errors import RephoError
 from repho.pipeline.run_result import write_run_result
+from repho.presets import RunConfig
 
-MethodFn = Callable[[Path, Path, float, "Path | None", str], None]
+MethodFn = Callable[[Path, Path, float, "Path | None", RunConfig], None]
 
 
-def kinematic(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
-    """The kinematic input as the output (no simulation; budget, init and preset unused)."""
+def kinematic(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig) -> None:
+    """The kinematic input as the output (no simulation; budget, init and config unused)."""
     seq = load_sequence(input_path, None, LoadOptions()).sequence
     write_run_result(run_dir, seq, seq, None, None)
 
@@ -35,7 +37,7 @@ PIPELINE_ENTRIES: dict[str, str | dict[str, str]] = {
     "recover_no_adaptive": "repho.pipeline.recover_search:run_no_adaptive_sampling",
 }
 """Method -> the module whose ``run_for_benchmark`` runs it, or ``module:function`` for another
-entry of the same signature; a dict picks the entry by the preset's tracker
+entry of the same signature; a dict picks the entry by the config's tracker
 (``search_recovery.tracker``). ``baseline`` is the tracker without the paper's mechanism: RSI-trained
 PPO (``repho train``), or on the sampling tracker the recovery's result pass alone
 (pipeline/baseline_search.py: the forward search over the input with the same restart rule as the
@@ -68,10 +70,8 @@ def method_fn(name: str) -> MethodFn:
         return _entry(name, spec)
     by_tracker = {tracker: _entry(name, entry) for tracker, entry in spec.items()}
 
-    def run(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
-        from repho.presets import resolve
-
-        by_tracker[resolve(preset).search_recovery.tracker](input_path, run_dir, budget_s, init, preset)
+    def run(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig) -> None:
+        by_tracker[cfg.search_recovery.tracker](input_path, run_dir, budget_s, init, cfg)
 
     return run
 

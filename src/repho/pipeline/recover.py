@@ -300,19 +300,18 @@ def _seed(seed: int) -> None:
     random.seed(seed)
 
 
-def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
-    """``repho benchmark`` / ``repho batch`` entry on PPO (pipeline/methods.py): recover within ``budget_s``."""
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig) -> None:
+    """``repho benchmark`` / ``repho batch`` entry on PPO (pipeline/methods.py): recover within ``budget_s``
+    (a folder holding an unfinished run resumes with its stored config)."""
     from repho.data.loaders.registry import LoadOptions, load_sequence
     from repho.pipeline.recovery_problem import build_recovery_problem
     from repho.pipeline.run_folder import create, reopen
-    from repho.presets import resolve
 
     run_dir = Path(run_dir)
     if (run_dir / "config.json").is_file() and (run_dir / "checkpoints" / "last.pt").is_file():
         folder, cfg = reopen(run_dir)
         resume = True
     else:
-        cfg = resolve(preset)
         folder = create(run_dir, cfg, Path(input_path))
         resume = False
     seq = load_sequence(Path(input_path), None, LoadOptions()).sequence

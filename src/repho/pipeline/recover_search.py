@@ -240,15 +240,12 @@ def write_outputs(root: Path, problem: TrackProblem, recovery: SearchRecovery, r
     return paths
 
 
-def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str,
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig,
                       **ablation: bool) -> None:
     """``repho benchmark`` / ``repho batch`` entry (pipeline/methods.py): recover within ``budget_s``
     (``init`` is unused: the sampling tracker learns no policy). No video. ``ablation``:
     :class:`RecoveryConfig` switches to change. A folder that already holds this run is resumed
     (its stored config; ``budget_s`` stays the total)."""
-    from repho.presets import resolve
-
-    cfg = resolve(preset)
     cfg = dataclasses.replace(cfg, search_recovery=dataclasses.replace(cfg.search_recovery, tracker="sampling"),
                               recovery=cfg.recovery.replace(**ablation))
     benchmark_run(input_path, run_dir, budget_s, cfg)
@@ -270,18 +267,18 @@ def benchmark_run(input_path: Path, run_dir: Path, budget_s: float, cfg: RunConf
     recover_search(seq, folder, cfg, budget_s=budget_s, render=False)
 
 
-def run_no_backward(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+def run_no_backward(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig) -> None:
     """Ablation ``recover_no_backward``: the forward direction only (no dual propagation)."""
-    run_for_benchmark(input_path, run_dir, budget_s, init, preset, forward_only=True)
+    run_for_benchmark(input_path, run_dir, budget_s, init, cfg, forward_only=True)
 
 
 def run_no_kinematic_update(input_path: Path, run_dir: Path, budget_s: float, init: Path | None,
-                            preset: str) -> None:
+                            cfg: RunConfig) -> None:
     """Ablation ``recover_no_kin_update``: buffers and targets keep the input."""
-    run_for_benchmark(input_path, run_dir, budget_s, init, preset, kinematic_update=False)
+    run_for_benchmark(input_path, run_dir, budget_s, init, cfg, kinematic_update=False)
 
 
 def run_no_adaptive_sampling(input_path: Path, run_dir: Path, budget_s: float, init: Path | None,
-                             preset: str) -> None:
+                             cfg: RunConfig) -> None:
     """Ablation ``recover_no_adaptive``: traverse RSI only."""
-    run_for_benchmark(input_path, run_dir, budget_s, init, preset, adaptive_sampling=False)
+    run_for_benchmark(input_path, run_dir, budget_s, init, cfg, adaptive_sampling=False)

@@ -275,15 +275,13 @@ def plot_cost(result: TrackResult, path: Path) -> Path:
     return path
 
 
-def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str,
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig,
                       seed: int = 0) -> None:
     """``repho benchmark --methods track``: a forward search of ``input_path`` in ``run_dir`` within
     ``budget_s`` (``init`` is unused: the tracker learns nothing). No video."""
     from repho.data.loaders.registry import LoadOptions, load_sequence
     from repho.pipeline.run_folder import create
-    from repho.presets import resolve
 
-    cfg = resolve(preset)
     problem = build_track_problem(load_sequence(input_path, None, LoadOptions()).sequence, cfg)
     folder = create(run_dir, cfg, input_path)
     track(problem, folder, cfg, TrackRequest(direction=1, seed=seed), budget_s=budget_s, render=False)

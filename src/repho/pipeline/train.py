@@ -26,7 +26,7 @@ from repho.pipeline.init_policy import init_policy_state
 from repho.pipeline.problem import TrainingProblem
 from repho.pipeline.run_folder import RunFolder, store_config, write_result
 from repho.pipeline.run_result import RESULT_NPZ
-from repho.presets import RunConfig, resolve, to_json
+from repho.presets import RunConfig, to_json
 from repho.rl.checkpoint import load_checkpoint, save_checkpoint
 from repho.rl.evaluate import track_from
 from repho.rl.ppo import PPOAgent
@@ -121,7 +121,7 @@ EVAL_SHARE = 0.1
 """Share of a benchmark budget kept for the frame-0 evaluation and the result files."""
 
 
-def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, preset: str) -> None:
+def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Path | None, cfg: RunConfig) -> None:
     """The ``baseline`` benchmark method on PPO (docs/architecture.md): RSI-trained PPO, within ``budget_s``.
 
     A finished folder is left alone; an unfinished one with a checkpoint is resumed; one that never
@@ -140,7 +140,6 @@ def run_for_benchmark(input_path: Path, run_dir: Path, budget_s: float, init: Pa
     else:
         for stale in (folder.config_path, folder.meta_path):
             stale.unlink(missing_ok=True)
-        cfg = resolve(preset)
         folder = run_folder.create(run_dir, cfg, Path(input_path))
     problem = build_problem(Path(input_path), None, cfg)
     left = budget_s * (1.0 - EVAL_SHARE) - (time.monotonic() - started)
