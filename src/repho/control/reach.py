@@ -5,7 +5,7 @@ noise model's smooth human-object offset, docs/noise.md term 6), while its conta
 hand holds the object. The search follows the reference's arm angles, so its palms float where the
 input's float, the hand-contact rule of S.6 (ii) fires, and the random offsets of the search
 (2 cm per axis in the hands' task space, :mod:`repho.control.hand_space`) rarely cover a 5-10 cm
-gap. Measured on the reference itself (``bench``-style diagnostic, docs/tracking.md "Reaching the
+gap. Measured on the reference itself (``bench/palm_gaps.py``, docs/tracking.md "Reaching the
 object's surface"): on the contact frames of the clean OMOMO clips the palm geom lies 2.4-3.3 cm
 inside the object (the PD loop presses with that error), on their ``medium`` noisy versions from
 9 cm inside to 10 cm off.
