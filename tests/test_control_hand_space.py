@@ -141,8 +141,8 @@ def _first_batch(tc: TrackerConfig):
         sim = make_simulator(backend, scene, ref, cfg.task, tc, cfg.sim.substeps)
         seen = []
         run = sim.run
-        sim.run = lambda states, counters, frame, direction, offsets, window: (
-            seen.append(offsets.copy()) or run(states, counters, frame, direction, offsets, window))
+        sim.run = lambda states, counters, frame, direction, offsets, window, bias=None: (
+            seen.append(offsets.copy()) or run(states, counters, frame, direction, offsets, window, bias))
         tracker = SamplingTracker(sim, tc)
         state = new_search(ref.kinematic_states(np.array([0]), 1)[0], 0, 5, 1, 0)
         tracker.window(state)

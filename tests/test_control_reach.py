@@ -12,7 +12,7 @@ from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
 from repho.control.config import TrackerConfig
 from repho.control.hand_space import arm_hinges
-from repho.control.reach import palm_displacements, palm_gap, reach_offsets
+from repho.control.reach import EliteReach, palm_displacements, palm_gap, reach_offsets
 from repho.data.example import generate_example
 from repho.errors import RephoError
 from repho.sim.state import STATE_SPEC, StateLayout, reference_states
@@ -116,3 +116,52 @@ def test_reach_settings_are_validated():
         TrackerConfig(reach_max_shift=-0.1)
     with pytest.raises(RephoError, match="reach_smoothing_frames"):
         TrackerConfig(reach_smoothing_frames=-1.0)
+    with pytest.raises(RephoError, match="reach_closed_loop needs reach_surface"):
+        TrackerConfig(reach_closed_loop=True)
+
+
+def test_the_closed_loop_reach_of_a_state_is_the_unsmoothed_reach_of_that_state(example):
+    scene, layout, states, contact = example
+    held = np.flatnonzero(contact.all(axis=1))[:3]
+    moved = _object_moved(scene.model, states[held], np.array([0.03, 0.0, 0.04]))
+    elite = EliteReach(scene.model, layout, GAP, 0.1)
+    both = elite.offsets(moved, np.array([True, True]))
+    np.testing.assert_allclose(both, reach_offsets(scene.model, layout, moved, contact[held], GAP, 0.1, 0.0),
+                               atol=1e-12)
+    assert np.abs(both).max() > 0
+    np.testing.assert_array_equal(elite.offsets(moved, np.array([True, True])), both)  # a function of the states
+    assert np.all(elite.offsets(moved, np.array([False, False])) == 0.0)
+    right = elite.offsets(moved, np.array([False, True]))
+    assert np.all(right[:, arm_hinges(0)] == 0.0) and np.abs(right[:, arm_hinges(1)]).max() > 0
+
+
+def test_a_closed_loop_search_replays_open_loop_bit_exactly():
+    from repho.control.candidates import make_simulator
+    from repho.control.result import replay_controls
+    from repho.control.search import SamplingTracker, new_search, result_of
+    from repho.presets import resolve
+    from repho.sim.config import SimConfig
+    from repho.sim.factory import make_backend
+    from repho.task.reference import build_reference
+
+    cfg = resolve("cpu")
+    seq = generate_example().slice(84, 92)  # the hands take the box at frame 86
+    scene = build_scene(seq, cfg.scene)
+    ref = build_reference(seq, scene, cfg.task)
+    tc = TrackerConfig(samples=8, elites=2, window=3, lookahead=3, rounds=1, reach_surface=True, reach_closed_loop=True)
+    backend = make_backend(scene, tc.samples, SimConfig())
+    try:
+        sim = make_simulator(backend, scene, ref, cfg.task, tc, cfg.sim.substeps)
+        assert sim.reach_bias is None and sim.elite_reach is not None
+        start = ref.kinematic_states(np.array([0]), 1)[0]
+        assert sim.elite_bias(start[None], 0, 1) is None  # frame 1 holds nothing
+        assert np.abs(sim.elite_bias(start[None], 3, 1)).max() > 0
+        result = result_of(SamplingTracker(sim, tc).run(new_search(start, 0, 7, 1, 0)))
+    finally:
+        backend.close()
+    assert result.frames.size == 8
+    replay = make_backend(scene, 1, SimConfig())
+    try:
+        np.testing.assert_array_equal(replay_controls(replay, result.states[0], result.targets), result.states)
+    finally:
+        replay.close()

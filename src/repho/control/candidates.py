@@ -20,7 +20,7 @@ from repho.control.config import CostConfig, TrackerConfig
 from repho.control.grip import grip_offsets
 from repho.control.hand_space import hand_directions
 from repho.control.load import load_offsets
-from repho.control.reach import reach_offsets
+from repho.control.reach import EliteReach, reach_offsets
 from repho.sim.backend import SimBackend
 from repho.task import terminations as T
 from repho.task.config import TaskConfig
@@ -57,7 +57,8 @@ class CandidateSimulator:
 
     def __init__(self, backend: SimBackend, reference: Reference, task: TaskConfig, cost: CostConfig,
                  body_masses: np.ndarray, substeps: int, target_bias: np.ndarray | None = None,
-                 hand_directions: np.ndarray | None = None, reach_bias: np.ndarray | None = None) -> None:
+                 hand_directions: np.ndarray | None = None, reach_bias: np.ndarray | None = None,
+                 elite_reach: EliteReach | None = None) -> None:
         """``body_masses`` (52,) kg of the SMPL-H bodies; ``substeps`` physics steps per control step
         (for the physics-step count only); ``target_bias`` (T, 153) offsets added to every
         candidate's PD targets at each reference frame (the load feed-forward), None for none;
@@ -65,11 +66,13 @@ class CandidateSimulator:
         :func:`repho.control.hand_space.hand_directions` (the search samples along them), None for
         none; ``reach_bias`` (T, 153) the reach feed-forward of :mod:`repho.control.reach`, added
         like ``target_bias`` but only on frames whose target is still the input's (see
-        :meth:`targets_changed`), None for none."""
+        :meth:`targets_changed`), None for none; ``elite_reach`` the closed-loop reach
+        (:meth:`elite_bias`), None for none."""
         self.backend = backend
         self.hand_directions = hand_directions
         self.target_bias = None if target_bias is None else np.asarray(target_bias, dtype=np.float64)
         self.reach_bias = None if reach_bias is None else np.asarray(reach_bias, dtype=np.float64)
+        self.elite_reach = elite_reach
         self.reach_kept = np.ones((2, reference.num_frames), dtype=bool)
         """Per direction (:func:`repho.task.reference.direction_index`) and frame, whether the reach
         feed-forward applies (False where a B_track update put a simulated state in the target)."""
@@ -111,8 +114,19 @@ class CandidateSimulator:
             nominal = nominal + self.reach_bias[reached]
         return nominal
 
+    def elite_bias(self, states: np.ndarray, frame: int, direction: int) -> np.ndarray | None:
+        """(n, 153) the closed-loop reach offsets of start states ``states`` (n, S) at reference
+        frame ``frame``, for the window that starts there: each palm the reference holds with on the
+        window's first step moved onto the object of its own state. None where there is no closed-loop
+        reach, or the target of that step was replaced by B_track (see :meth:`targets_changed`)."""
+        reached = frame + direction
+        if self.elite_reach is None or not self.reach_kept[int(direction_index(direction)), reached]:
+            return None
+        holds = self.reference.contact[reached].cpu().numpy().astype(bool)
+        return self.elite_reach.offsets(states, holds) if holds.any() else None
+
     def run(self, states: np.ndarray, counters: np.ndarray, frame: int, direction: int,
-            offsets: np.ndarray, window: int) -> BatchOutcome:
+            offsets: np.ndarray, window: int, bias: np.ndarray | None = None) -> BatchOutcome:
         """Simulate n <= capacity candidates.
 
         Args:
@@ -123,6 +137,8 @@ class CandidateSimulator:
             offsets: (n, H, 153) PD-target offsets per step; H = window + look-ahead (the caller
                 has already cut H at the end of the sequence).
             window: W <= H, the steps that count as the window (the rest is look-ahead).
+            bias: (n, 153) per-candidate target offsets held over all steps and not charged by the
+                offset cost (the closed-loop reach, :meth:`elite_bias`), None for none.
         """
         n, horizon = offsets.shape[0], offsets.shape[1]
         if n > self.capacity or not 1 <= window <= horizon:
@@ -131,11 +147,11 @@ class CandidateSimulator:
         torch.set_num_threads(max(1, self.task.torch_threads))
         try:
             with torch.no_grad():
-                return self._run(states, counters, frame, direction, offsets, window)
+                return self._run(states, counters, frame, direction, offsets, window, bias)
         finally:
             torch.set_num_threads(before)
 
-    def _run(self, states, counters, frame, direction, offsets, window) -> BatchOutcome:
+    def _run(self, states, counters, frame, direction, offsets, window, bias) -> BatchOutcome:
         n, horizon = offsets.shape[0], offsets.shape[1]
         e = self.capacity
         ids = np.arange(e)
@@ -160,6 +176,8 @@ class CandidateSimulator:
             reached = frame + direction * (k + 1)
             f = torch.full((e,), reached, dtype=torch.long)
             targets = self.nominal_targets(reached, direction)[None] + offsets[pad, k]
+            if bias is not None:
+                targets = targets + bias[pad]
             self.backend.step(targets)
             sim = self.backend.frame()
             phys = phys_state_from_frame(sim, ref.field)
@@ -230,12 +248,14 @@ def make_simulator(backend: SimBackend, scene, reference: Reference, task: TaskC
     directions = None
     if cfg.hand_sigma > 0 or cfg.squeeze_sigma > 0:
         directions = hand_directions(scene.model, layout, states, contact)
-    reach = None
-    if cfg.reach_surface:
+    reach, elite_reach = None, None
+    if cfg.reach_surface and cfg.reach_closed_loop:
+        elite_reach = EliteReach(scene.model, layout, cfg.reach_gap, cfg.reach_max_shift)
+    elif cfg.reach_surface:
         reach = reach_offsets(scene.model, layout, states, contact, cfg.reach_gap, cfg.reach_max_shift,
                               cfg.reach_smoothing_frames)
     return CandidateSimulator(backend, reference, task, cfg.cost, masses, substeps, target_bias(scene, reference, cfg),
-                              directions, reach)
+                              directions, reach, elite_reach)
 
 
 def target_bias(scene, reference: Reference, cfg: TrackerConfig) -> np.ndarray | None:

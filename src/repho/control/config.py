@@ -167,6 +167,11 @@ class TrackerConfig:
     object on their contact frames (sub8_largebox_000, sub2_largetable_000; 2026-12-22)."""
     reach_max_shift: float = 0.10
     """Metres: the longest palm displacement ``reach_surface`` asks for."""
+    reach_closed_loop: bool = False
+    """With ``reach_surface``: compute the reach offsets at every window from each elite's own
+    simulated state (its palms against the object where its physics put it, :class:`repho.control.
+    reach.EliteReach`) instead of once from the reference's object. docs/tracking.md, "Reaching the
+    object's surface"."""
     reach_smoothing_frames: float = 2.0
     """Standard deviation (frames) of the Gaussian over ``reach_surface``'s palm displacements
     (grasp onsets become ramps; the input's per-frame object jitter does not reach the arms); 0 none."""
@@ -180,6 +185,8 @@ class TrackerConfig:
             raise RephoError("control config: lookahead, retries and max_backtracks must be >= 0")
         if self.grip_force < 0:
             raise RephoError(f"control config: grip_force: {self.grip_force} < 0")
+        if self.reach_closed_loop and not self.reach_surface:
+            raise RephoError("control config: reach_closed_loop needs reach_surface")
         if self.reach_max_shift < 0 or self.reach_smoothing_frames < 0:
             raise RephoError("control config: reach_max_shift and reach_smoothing_frames must be >= 0")
         if self.hand_sigma < 0 or self.squeeze_sigma < 0:

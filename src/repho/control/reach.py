@@ -19,6 +19,12 @@ of ``smoothing_frames``, zero where the hand does not hold, so a grasp's onset i
 input's per-frame object jitter is not passed to the arms) and become collar, shoulder and elbow
 PD-target offsets by the damped least squares of :func:`repho.control.hand_space.palm_to_hinges`
 on the palm point's Jacobian at the reference pose.
+
+That is open loop: the offsets are computed once, against the reference's object. With
+``control.reach_closed_loop`` they are computed instead at every window, per elite, against the
+object where that elite's own simulation put it (:class:`EliteReach`): the same displacement rule,
+unsmoothed, on the elite's state, held over the window and added to every candidate that starts
+from that elite.
 """
 
 from __future__ import annotations
@@ -52,6 +58,14 @@ def palm_gap(model: mujoco.MjModel, data: mujoco.MjData, palm_geoms: list[int],
     return float(best), direction, point
 
 
+def palm_move(dist: float, direction: np.ndarray, gap: float, max_shift: float) -> np.ndarray:
+    """(3,) the displacement ``(dist - gap) direction`` that brings a palm at signed distance
+    ``dist`` to ``gap``, shortened to ``max_shift`` metres."""
+    move = (dist - gap) * np.asarray(direction, dtype=np.float64)
+    length = float(np.linalg.norm(move))
+    return move if length <= max_shift else move * (max_shift / length)
+
+
 def palm_displacements(model: mujoco.MjModel, states: np.ndarray, contact: np.ndarray, gap: float,
                        max_shift: float) -> tuple[np.ndarray, np.ndarray]:
     """(T, 2, 3) world displacement of each palm that brings it to signed distance ``gap`` from the
@@ -70,12 +84,8 @@ def palm_displacements(model: mujoco.MjModel, states: np.ndarray, contact: np.nd
         mujoco.mj_kinematics(model, data)
         for h in np.flatnonzero(contact[t]):
             dist, direction, point = palm_gap(model, data, palms[h], objects)
-            if dist >= SEARCH_RADIUS:
-                continue
-            move = (dist - gap) * direction
-            length = float(np.linalg.norm(move))
-            shift[t, h] = move if length <= max_shift else move * (max_shift / length)
-            points[t, h] = point
+            if dist < SEARCH_RADIUS:
+                shift[t, h], points[t, h] = palm_move(dist, direction, gap, max_shift), point
     return shift, points
 
 
@@ -98,16 +108,56 @@ def reach_offsets(model: mujoco.MjModel, layout: StateLayout, states: np.ndarray
     out = np.zeros((states.shape[0], model.nu))
     dofs = np.asarray(layout.hinge_dof).reshape(-1)
     data = mujoco.MjData(model)
-    jac = np.zeros((3, model.nv))
     wrists = [model.body(name).id for name in WRISTS]
     for t in np.flatnonzero(np.abs(shift).sum(axis=(1, 2)) > 1e-6):
         mujoco.mj_setState(model, data, states[t], STATE_SPEC)
         mujoco.mj_kinematics(model, data)
         mujoco.mj_comPos(model, data)
         for h in (0, 1):
-            if not np.any(shift[t, h]):
-                continue
-            point = points[t, h] if contact[t, h] else data.xipos[wrists[h]]
-            mujoco.mj_jac(model, data, jac, None, point, wrists[h])
-            out[t] += shift[t, h] @ palm_to_hinges(jac, arm_hinges(h), dofs)
+            if np.any(shift[t, h]):
+                point = points[t, h] if contact[t, h] else data.xipos[wrists[h]]
+                out[t] += _hinge_offsets(model, data, dofs, wrists[h], h, shift[t, h], point)
     return out
+
+
+def _hinge_offsets(model: mujoco.MjModel, data: mujoco.MjData, dofs: np.ndarray, wrist: int, hand: int,
+                   shift: np.ndarray, point: np.ndarray) -> np.ndarray:
+    """(153,) arm-hinge offsets moving ``point`` (on body ``wrist``) by ``shift`` at the pose ``data``
+    holds (``mj_kinematics`` and ``mj_comPos`` done)."""
+    jac = np.zeros((3, model.nv))
+    mujoco.mj_jac(model, data, jac, None, point, wrist)
+    return shift @ palm_to_hinges(jac, arm_hinges(hand), dofs)
+
+
+class EliteReach:
+    """The reach offsets of simulated states against their own object (``reach_closed_loop``)."""
+
+    def __init__(self, model: mujoco.MjModel, layout: StateLayout, gap: float, max_shift: float) -> None:
+        """``gap``, ``max_shift``: as :func:`reach_offsets`'s."""
+        self.model, self.gap, self.max_shift = model, float(gap), float(max_shift)
+        self.dofs = np.asarray(layout.hinge_dof).reshape(-1)
+        self.wrists = [model.body(name).id for name in WRISTS]
+        self.palms = [[g for g in range(model.ngeom) if model.geom_bodyid[g] == w] for w in self.wrists]
+        self.objects = [g for g in range(model.ngeom) if model.geom_group[g] == OBJECT_GEOM_GROUP]
+        self.data = mujoco.MjData(model)
+
+    def offsets(self, states: np.ndarray, holds: np.ndarray) -> np.ndarray:
+        """(n, 153) offsets moving each palm that ``holds`` (2,) bool (left, right) to signed
+        distance ``gap`` from the object of each of ``states`` (n, S), at most ``max_shift``; zero
+        for a hand that does not hold or has no object geom within :data:`SEARCH_RADIUS`. A
+        function of the states alone (bit-identical for the same rows)."""
+        out = np.zeros((states.shape[0], self.model.nu))
+        holds = np.asarray(holds, dtype=bool)
+        if not holds.any():
+            return out
+        model, data = self.model, self.data
+        for i, state in enumerate(np.asarray(states, dtype=np.float64)):
+            mujoco.mj_setState(model, data, state, STATE_SPEC)
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_comPos(model, data)
+            for h in np.flatnonzero(holds):
+                dist, direction, point = palm_gap(model, data, self.palms[h], self.objects)
+                if dist < SEARCH_RADIUS:
+                    move = palm_move(dist, direction, self.gap, self.max_shift)
+                    out[i] += _hinge_offsets(model, data, self.dofs, self.wrists[h], h, move, point)
+        return out

@@ -286,6 +286,7 @@ class SamplingTracker:
         if self.sim.hand_directions is not None and task_sigma.any():
             task_dirs = self.sim.hand_directions[knot_frames(f, direction, cfg.knots, horizon,
                                                              self.sim.hand_directions.shape[0])]
+        reach = self.sim.elite_bias(elite_states, f, direction)
         batches = cfg.retry_sample_scale ** level
         n = cfg.samples
         steps_before, physics_before = self.sim.control_steps, self.sim.physics_steps
@@ -309,7 +310,8 @@ class SamplingTracker:
                 if task_dirs is not None:  # drawn after the joint noise: off, the draws are unchanged
                     knots = knots + scale * sample_task_offsets(rng, task_dirs, task_sigma * retry_scale, n)
                 out = self.sim.run(elite_states[elite], elite_counters[elite], f, direction,
-                                   offsets_over_horizon(knots, weights), window)
+                                   offsets_over_horizon(knots, weights), window,
+                                   None if reach is None else reach[elite])
                 for rule in out.failed_rule[~out.alive]:
                     deaths[rule] = deaths.get(rule, 0) + 1
                 pool = _merge(pool, out, elite, knots, cfg.elites)
