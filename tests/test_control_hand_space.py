@@ -7,8 +7,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from _example_kinematics import example_kinematics
 
-from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
 from repho.control.config import TrackerConfig
 from repho.control.hand_space import (
@@ -22,7 +22,7 @@ from repho.control.hand_space import (
 from repho.control.load import WRISTS
 from repho.data.example import generate_example
 from repho.errors import RephoError
-from repho.sim.state import STATE_SPEC, StateLayout, reference_states
+from repho.sim.state import STATE_SPEC
 
 STEP = 0.01
 """Metres asked of a palm in the finite-difference checks."""
@@ -30,11 +30,7 @@ STEP = 0.01
 
 @pytest.fixture(scope="module")
 def example():
-    seq = generate_example()
-    scene = build_scene(seq, SceneConfig())
-    layout = StateLayout.from_scene(scene)
-    states = reference_states(seq, layout).states
-    contact = np.asarray(seq.contact, dtype=bool)
+    scene, layout, states, contact = example_kinematics()
     return scene, layout, states, contact, hand_directions(scene.model, layout, states, contact)
 
 

@@ -7,15 +7,15 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from _example_kinematics import example_kinematics
 
-from repho.assets.config import SceneConfig
 from repho.assets.scene import build_scene
 from repho.control.config import TrackerConfig
 from repho.control.hand_space import arm_hinges
 from repho.control.reach import EliteReach, palm_displacements, palm_gap, reach_offsets
 from repho.data.example import generate_example
 from repho.errors import RephoError
-from repho.sim.state import STATE_SPEC, StateLayout, reference_states
+from repho.sim.state import STATE_SPEC
 
 GAP = -0.025
 """The default target, metres."""
@@ -23,12 +23,7 @@ GAP = -0.025
 
 @pytest.fixture(scope="module")
 def example():
-    seq = generate_example()
-    scene = build_scene(seq, SceneConfig())
-    layout = StateLayout.from_scene(scene)
-    states = reference_states(seq, layout).states
-    contact = np.asarray(seq.contact, dtype=bool)
-    return scene, layout, states, contact
+    return example_kinematics()
 
 
 def _object_moved(model, states, shift):
