@@ -160,7 +160,10 @@ class TrackerConfig:
     reach_surface: bool = False
     """Add the feed-forward offsets that move each palm the reference says holds the object onto
     the object's surface (:mod:`repho.control.reach`: signed distance ``reach_gap``) to every
-    candidate's PD targets. docs/tracking.md, "Reaching the object's surface"."""
+    candidate's PD targets. Off: on six ``medium`` noisy runs (one tracker seed each, 7 minutes;
+    docs/tracking.md, "Reaching the object's surface", 2026-12-22) it took the table and plastic
+    box to their end in 3 of 4 runs (0 of 4 without) but the large box to 40 and 49 of 128 frames
+    (109 and 128 without)."""
     reach_gap: float = -0.025
     """Metres: the palm geom's signed distance to the object that ``reach_surface`` aims for
     (negative: inside). -2.5 cm: the clean OMOMO clips' own palms lie 2.4-3.3 cm inside the
@@ -171,7 +174,9 @@ class TrackerConfig:
     """With ``reach_surface``: compute the reach offsets at every window from each elite's own
     simulated state (its palms against the object where its physics put it, :class:`repho.control.
     reach.EliteReach`) instead of once from the reference's object. docs/tracking.md, "Reaching the
-    object's surface"."""
+    object's surface". Off: on the same six runs it reached 701 frames in all (622 without any
+    reach, 628 open loop) and the end in 2 (1 without, 3 open loop), the plastic box less far than
+    the open loop."""
     reach_smoothing_frames: float = 2.0
     """Standard deviation (frames) of the Gaussian over ``reach_surface``'s palm displacements
     (grasp onsets become ramps; the input's per-frame object jitter does not reach the arms); 0 none."""
