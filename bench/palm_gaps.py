@@ -35,22 +35,18 @@ def _sequence(clip: str, noise_seed: str):
 
 def _gaps(model, states: np.ndarray, contact: np.ndarray) -> list[np.ndarray]:
     """Per hand, the signed palm-object distances (m) on the frames that hand holds."""
-    from repho.control.load import WRISTS
-    from repho.control.reach import palm_gap
-    from repho.assets.scene import OBJECT_GEOM_GROUP
+    from repho.control.reach import palm_gap, reach_geoms
     from repho.sim.state import STATE_SPEC
 
     data = mujoco.MjData(model)
-    objects = [g for g in range(model.ngeom) if model.geom_group[g] == OBJECT_GEOM_GROUP]
+    _, palms, objects = reach_geoms(model)
     out = []
-    for h, name in enumerate(WRISTS):
-        wrist = model.body(name).id
-        palms = [g for g in range(model.ngeom) if model.geom_bodyid[g] == wrist]
+    for h in (0, 1):
         gaps = []
         for t in np.flatnonzero(contact[:, h]):
             mujoco.mj_setState(model, data, states[t], STATE_SPEC)
             mujoco.mj_kinematics(model, data)
-            gaps.append(palm_gap(model, data, palms, objects)[0])
+            gaps.append(palm_gap(model, data, palms[h], objects)[0])
         out.append(np.asarray(gaps))
     return out
 

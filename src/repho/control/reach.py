@@ -34,6 +34,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
 from repho.assets.scene import OBJECT_GEOM_GROUP
+from repho.control.grip import palm_points
 from repho.control.hand_space import arm_hinges, palm_to_hinges
 from repho.control.load import WRISTS
 from repho.sim.state import STATE_SPEC, StateLayout
@@ -41,6 +42,14 @@ from repho.sim.state import STATE_SPEC, StateLayout
 SEARCH_RADIUS = 0.5
 """Metres: object geoms farther from a palm than this are not looked at (a hand labelled in
 contact half a metre from the object is not reached for)."""
+
+
+def reach_geoms(model: mujoco.MjModel) -> tuple[list[int], list[list[int]], list[int]]:
+    """The wrist bodies (left, right), each wrist's own geoms (the palm) and the object's geoms."""
+    wrists = [model.body(name).id for name in WRISTS]
+    palms = [[g for g in range(model.ngeom) if model.geom_bodyid[g] == w] for w in wrists]
+    objects = [g for g in range(model.ngeom) if model.geom_group[g] == OBJECT_GEOM_GROUP]
+    return wrists, palms, objects
 
 
 def palm_gap(model: mujoco.MjModel, data: mujoco.MjData, palm_geoms: list[int],
@@ -76,9 +85,7 @@ def palm_displacements(model: mujoco.MjModel, states: np.ndarray, contact: np.nd
     shift = np.zeros((t_all, 2, 3))
     points = np.zeros((t_all, 2, 3))
     data = mujoco.MjData(model)
-    wrists = [model.body(name).id for name in WRISTS]
-    palms = [[g for g in range(model.ngeom) if model.geom_bodyid[g] == w] for w in wrists]
-    objects = [g for g in range(model.ngeom) if model.geom_group[g] == OBJECT_GEOM_GROUP]
+    _, palms, objects = reach_geoms(model)
     for t in np.flatnonzero(np.asarray(contact).any(axis=1)):
         mujoco.mj_setState(model, data, states[t], STATE_SPEC)
         mujoco.mj_kinematics(model, data)
@@ -108,25 +115,15 @@ def reach_offsets(model: mujoco.MjModel, layout: StateLayout, states: np.ndarray
     out = np.zeros((states.shape[0], model.nu))
     dofs = np.asarray(layout.hinge_dof).reshape(-1)
     data = mujoco.MjData(model)
-    wrists = [model.body(name).id for name in WRISTS]
+    jac = np.zeros((3, model.nv))
+    wrists, _, _ = reach_geoms(model)
     for t in np.flatnonzero(np.abs(shift).sum(axis=(1, 2)) > 1e-6):
-        mujoco.mj_setState(model, data, states[t], STATE_SPEC)
-        mujoco.mj_kinematics(model, data)
-        mujoco.mj_comPos(model, data)
+        centres = palm_points(model, data, states[t], wrists)
         for h in (0, 1):
             if np.any(shift[t, h]):
-                point = points[t, h] if contact[t, h] else data.xipos[wrists[h]]
-                out[t] += _hinge_offsets(model, data, dofs, wrists[h], h, shift[t, h], point)
+                mujoco.mj_jac(model, data, jac, None, points[t, h] if contact[t, h] else centres[h], wrists[h])
+                out[t] += shift[t, h] @ palm_to_hinges(jac, arm_hinges(h), dofs)
     return out
-
-
-def _hinge_offsets(model: mujoco.MjModel, data: mujoco.MjData, dofs: np.ndarray, wrist: int, hand: int,
-                   shift: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """(153,) arm-hinge offsets moving ``point`` (on body ``wrist``) by ``shift`` at the pose ``data``
-    holds (``mj_kinematics`` and ``mj_comPos`` done)."""
-    jac = np.zeros((3, model.nv))
-    mujoco.mj_jac(model, data, jac, None, point, wrist)
-    return shift @ palm_to_hinges(jac, arm_hinges(hand), dofs)
 
 
 class EliteReach:
@@ -134,30 +131,12 @@ class EliteReach:
 
     def __init__(self, model: mujoco.MjModel, layout: StateLayout, gap: float, max_shift: float) -> None:
         """``gap``, ``max_shift``: as :func:`reach_offsets`'s."""
-        self.model, self.gap, self.max_shift = model, float(gap), float(max_shift)
-        self.dofs = np.asarray(layout.hinge_dof).reshape(-1)
-        self.wrists = [model.body(name).id for name in WRISTS]
-        self.palms = [[g for g in range(model.ngeom) if model.geom_bodyid[g] == w] for w in self.wrists]
-        self.objects = [g for g in range(model.ngeom) if model.geom_group[g] == OBJECT_GEOM_GROUP]
-        self.data = mujoco.MjData(model)
+        self.model, self.layout, self.gap, self.max_shift = model, layout, float(gap), float(max_shift)
 
     def offsets(self, states: np.ndarray, holds: np.ndarray) -> np.ndarray:
         """(n, 153) offsets moving each palm that ``holds`` (2,) bool (left, right) to signed
-        distance ``gap`` from the object of each of ``states`` (n, S), at most ``max_shift``; zero
-        for a hand that does not hold or has no object geom within :data:`SEARCH_RADIUS`. A
-        function of the states alone (bit-identical for the same rows)."""
-        out = np.zeros((states.shape[0], self.model.nu))
-        holds = np.asarray(holds, dtype=bool)
-        if not holds.any():
-            return out
-        model, data = self.model, self.data
-        for i, state in enumerate(np.asarray(states, dtype=np.float64)):
-            mujoco.mj_setState(model, data, state, STATE_SPEC)
-            mujoco.mj_kinematics(model, data)
-            mujoco.mj_comPos(model, data)
-            for h in np.flatnonzero(holds):
-                dist, direction, point = palm_gap(model, data, self.palms[h], self.objects)
-                if dist < SEARCH_RADIUS:
-                    move = palm_move(dist, direction, self.gap, self.max_shift)
-                    out[i] += _hinge_offsets(model, data, self.dofs, self.wrists[h], h, move, point)
-        return out
+        distance ``gap`` from the object of each of ``states`` (n, S): :func:`reach_offsets` of
+        those states, each on its own (no smoothing). A function of the states alone."""
+        states = np.asarray(states, dtype=np.float64)
+        holds = np.broadcast_to(np.asarray(holds, dtype=bool), (states.shape[0], 2))
+        return reach_offsets(self.model, self.layout, states, holds, self.gap, self.max_shift, 0.0)
