@@ -141,7 +141,9 @@ def test_a_tracking_target_update_drops_the_reach_feed_forward_there_and_the_sta
     tracker.set_tracking_target(1, np.array([f]), tracker.reference.kinematic_states(np.array([f]), 1), 1)
     np.testing.assert_allclose(offset(f), before - tracker.sim.reach_bias[f], atol=1e-12)
     np.testing.assert_array_equal(offset(g), other)
-    assert tracker.sim.reach_kept[1, f] and not tracker.sim.reach_kept[0, f]  # the backward target kept
+    assert tracker.reference.replaced[0, f] and not tracker.reference.replaced[1, f]  # the backward target kept
     fresh = _tracker(tc, first=84)
     fresh.load_state_arrays(tracker.state_arrays(), "<test>")
-    np.testing.assert_array_equal(fresh.sim.reach_kept, tracker.sim.reach_kept)
+    np.testing.assert_array_equal(fresh.reference.replaced, tracker.reference.replaced)
+    restored = fresh.sim.nominal_targets(f, 1) - fresh.reference.hinge[0, f].reshape(-1).double().numpy()
+    np.testing.assert_array_equal(restored, offset(f))  # the restored search leaves it out at f too

@@ -65,17 +65,14 @@ class CandidateSimulator:
         ``hand_directions`` (T, 7, 153) the task-space search directions of
         :func:`repho.control.hand_space.hand_directions` (the search samples along them), None for
         none; ``reach_bias`` (T, 153) the reach feed-forward of :mod:`repho.control.reach`, added
-        like ``target_bias`` but only on frames whose target is still the input's (see
-        :meth:`targets_changed`), None for none; ``elite_reach`` the closed-loop reach
+        like ``target_bias`` but only on frames whose target is still the input's (not
+        ``reference.replaced``), None for none; ``elite_reach`` the closed-loop reach
         (:meth:`elite_bias`), None for none."""
         self.backend = backend
         self.hand_directions = hand_directions
         self.target_bias = None if target_bias is None else np.asarray(target_bias, dtype=np.float64)
         self.reach_bias = None if reach_bias is None else np.asarray(reach_bias, dtype=np.float64)
         self.elite_reach = elite_reach
-        self.reach_kept = np.ones((2, reference.num_frames), dtype=bool)
-        """Per direction (:func:`repho.task.reference.direction_index`) and frame, whether the reach
-        feed-forward applies (False where a B_track update put a simulated state in the target)."""
         self.substeps = int(substeps)
         self.reference = reference
         self.task = task
@@ -89,18 +86,10 @@ class CandidateSimulator:
         self.control_steps = 0
         """Candidate control steps simulated so far."""
 
-    def targets_changed(self, replaced: np.ndarray | None = None) -> None:
+    def targets_changed(self) -> None:
         """Call after the reference's targets were replaced (B_track update): the reference root
-        velocities of the cost are derived from them. ``replaced`` (2, T) bool, per direction, the
-        frames whose target is now a simulated state: the reach feed-forward, computed on the
-        input's hands and object, no longer applies there (a simulated hand already is where the
-        physics put it); None leaves that as it was."""
+        velocities of the cost are derived from them."""
         self.root_velocity = root_velocity_table(self.reference)
-        if replaced is not None:
-            replaced = np.asarray(replaced, dtype=bool)
-            if replaced.shape != self.reach_kept.shape:
-                raise ValueError(f"replaced frames of shape {replaced.shape}, expected {self.reach_kept.shape}")
-            self.reach_kept = ~replaced
 
     def nominal_targets(self, reached: int, direction: int) -> np.ndarray:
         """(153,) float64 PD targets of a zero offset on the step that reaches frame ``reached``:
@@ -110,7 +99,7 @@ class CandidateSimulator:
         nominal = self.reference.hinge[d, reached].reshape(-1).double().numpy()
         if self.target_bias is not None:
             nominal = nominal + self.target_bias[reached]
-        if self.reach_bias is not None and self.reach_kept[d, reached]:
+        if self.reach_bias is not None and not self.reference.replaced[d, reached]:
             nominal = nominal + self.reach_bias[reached]
         return nominal
 
@@ -118,9 +107,9 @@ class CandidateSimulator:
         """(n, 153) the closed-loop reach offsets of start states ``states`` (n, S) at reference
         frame ``frame``, for the window that starts there: each palm the reference holds with on the
         window's first step moved onto the object of its own state. None where there is no closed-loop
-        reach, or the target of that step was replaced by B_track (see :meth:`targets_changed`)."""
+        reach, or the target of that step was replaced by B_track (``reference.replaced``)."""
         reached = frame + direction
-        if self.elite_reach is None or not self.reach_kept[int(direction_index(direction)), reached]:
+        if self.elite_reach is None or self.reference.replaced[int(direction_index(direction)), reached]:
             return None
         holds = self.reference.contact[reached].cpu().numpy().astype(bool)
         return self.elite_reach.offsets(states, holds) if holds.any() else None

@@ -137,8 +137,6 @@ class SearchTracker:
         """Per direction, how many times what its search reads (tracking target or contact table) changed."""
         self.changed = {1: np.zeros(self.num_frames, dtype=np.int64), -1: np.zeros(self.num_frames, dtype=np.int64)}
         """Per direction and frame, the version at which its target or contact points last changed (0: never)."""
-        self.replaced = {1: np.zeros(self.num_frames, dtype=bool), -1: np.zeros(self.num_frames, dtype=bool)}
-        """Per direction and frame, whether a B_track update wrote a simulated state into its target."""
         self.cache = RolloutCache()
         self.stats = SearchRolloutStats()
         self.on_progress: Callable[[Progress], None] | None = None
@@ -194,8 +192,7 @@ class SearchTracker:
             return
         targets = self.targets_from_states(np.asarray(states, dtype=np.float64))
         self.reference.replace_targets(direction, np.asarray(frames), targets, source_direction)
-        self.replaced[direction][np.asarray(frames, dtype=np.int64)] = True
-        self.sim.targets_changed(self._replaced())
+        self.sim.targets_changed()
         self.version[direction] += 1
         self.changed[direction][np.asarray(frames, dtype=np.int64)] = self.version[direction]
 
@@ -224,7 +221,6 @@ class SearchTracker:
         out: dict[str, np.ndarray] = {
             "version": np.array([self.version[d] for d in DIRECTIONS], dtype=np.int64),
             "changed": np.stack([self.changed[d] for d in DIRECTIONS]),
-            "replaced": np.stack([self.replaced[d] for d in DIRECTIONS]),
             "contact_points": self.reference.contact_points.cpu().numpy().copy(),
             "stats": json_array(dataclasses.asdict(self.stats)),
         }
@@ -232,6 +228,7 @@ class SearchTracker:
             frames = np.flatnonzero(self.changed[d])
             out[f"targets/{direction_name(d)}/frames"] = frames
             out[f"targets/{direction_name(d)}/rows"] = self.reference.target_rows(d, frames)
+            out[f"targets/{direction_name(d)}/replaced"] = self.reference.replaced[int(direction_index(d)), frames]
         live = {key: e for key, e in self.cache.entries.items() if self._unchanged(e, e.search.direction)}
         out.update(prefixed("cache", cache_arrays(RolloutCache(live, self.cache.hits, self.cache.continued))))
         return out
@@ -243,24 +240,21 @@ class SearchTracker:
             raise input_error(where, "tracker/changed", f"shape {changed.shape}: written for a clip of another "
                                                         f"length (this one has {self.num_frames} frames)")
         version = need(arrays, "version", where)
-        replaced = np.asarray(need(arrays, "replaced", where), dtype=bool)
-        if replaced.shape != changed.shape:
-            raise input_error(where, "tracker/replaced", f"shape {replaced.shape}, expected {changed.shape}")
         for i, d in enumerate(DIRECTIONS):
-            self.version[d], self.changed[d], self.replaced[d] = int(version[i]), changed[i].copy(), replaced[i].copy()
+            self.version[d], self.changed[d] = int(version[i]), changed[i].copy()
             name = direction_name(d)
             frames = need(arrays, f"targets/{name}/frames", where)
-            self.reference.restore_target_rows(d, frames, need(arrays, f"targets/{name}/rows", where))
+            replaced = np.asarray(need(arrays, f"targets/{name}/replaced", where), dtype=bool)
+            if replaced.shape != np.shape(frames):
+                raise input_error(where, f"tracker/targets/{name}/replaced", f"shape {replaced.shape}, expected "
+                                                                          f"{np.shape(frames)}")
+            self.reference.restore_target_rows(d, frames, need(arrays, f"targets/{name}/rows", where), replaced)
             self.reference.set_contact_points(d, need(arrays, "contact_points", where)[i])
-        self.sim.targets_changed(self._replaced())
+        self.sim.targets_changed()
         self.stats = SearchRolloutStats(**from_json_array(arrays, "stats", where))
         self.cache = cache_from_arrays(section(arrays, "cache"), where)
 
     # ---------------------------------------------------------------------------- helpers
-    def _replaced(self) -> np.ndarray:
-        """(2, T) bool :attr:`replaced` in the order of :func:`repho.task.reference.direction_index`."""
-        return np.stack([self.replaced[1], self.replaced[-1]])
-
     def _measured(self, frames: np.ndarray, states: np.ndarray, hand_contact: np.ndarray, step_cost: np.ndarray,
                   direction: int, gave_up: bool, failed_by: tuple[str, ...]) -> InferenceRollout:
         """The rollout with joints, object points and contact points measured on its states."""

@@ -127,6 +127,10 @@ class Reference:
         self._pack()
         t = self.num_frames
         self.contact_points = torch.full((2, t, len(HAND_JOINTS)), NO_CONTACT_POINT, dtype=torch.long, device=self.device)
+        self.replaced = np.zeros((2, t), dtype=bool)
+        """Per direction (:func:`direction_index`) and frame, whether a B_track update
+        (:meth:`replace_targets`) wrote a simulated state there (the sampling tracker's reach
+        feed-forward, made on the input's hands and object, does not apply to such a frame)."""
         states = np.asarray(kinematic_states, dtype=np.float64)
         if states.shape[0] != t:
             raise RephoError(f"reference: kinematic_states: {states.shape[0]} frames, expected {t}")
@@ -237,6 +241,7 @@ class Reference:
         self.object_rot[d, f] = quat_to_matrix(self.object_quat[d, f])
         self.object_linvel[d, f] = t32(targets.object_linvel) * (1.0 if src == direction else -1.0)
         self.distance[d, f] = self._distance(self.body_pos[d, f], self.object_pos[d, f], self.object_rot[d, f])
+        self.replaced[d, np.asarray(frames, dtype=np.int64)] = True
 
     def target_rows(self, direction: int, frames: np.ndarray) -> np.ndarray:
         """(n, F) float32: every per-frame target field of ``frames`` in ``direction``, packed as
@@ -245,8 +250,10 @@ class Reference:
         f = torch.as_tensor(np.asarray(frames, dtype=np.int64), device=self.device)
         return self._packed[int(direction_index(direction)), f].cpu().numpy().copy()
 
-    def restore_target_rows(self, direction: int, frames: np.ndarray, rows: np.ndarray) -> None:
-        """Inverse of :meth:`target_rows`: write ``rows (n, F)`` back at ``frames``."""
+    def restore_target_rows(self, direction: int, frames: np.ndarray, rows: np.ndarray,
+                            replaced: np.ndarray | None = None) -> None:
+        """Inverse of :meth:`target_rows`: write ``rows (n, F)`` back at ``frames``; ``replaced``
+        (n,) bool, which of them a B_track update had written (:attr:`replaced`), None for none."""
         _check_direction(direction)
         rows = torch.as_tensor(np.asarray(rows), dtype=self._packed.dtype, device=self.device)
         if rows.shape != (len(frames), self._packed.shape[2]):
@@ -254,6 +261,8 @@ class Reference:
                              f"({len(frames)}, {self._packed.shape[2]})")
         f = torch.as_tensor(np.asarray(frames, dtype=np.int64), device=self.device)
         self._packed[int(direction_index(direction)), f] = rows
+        if replaced is not None:
+            self.replaced[int(direction_index(direction)), np.asarray(frames, dtype=np.int64)] = np.asarray(replaced, dtype=bool)
 
     def set_contact_points(self, direction: int, table: np.ndarray) -> None:
         """Set the (T, 32) contact-point table of ``direction`` (-1 = none; Eq. 10 uses it)."""
