@@ -1,5 +1,5 @@
-"""SearchTracker's rollout cache: exact continuation of a search the budget cut, and invalidation
-when a target or a contact point (the cost's Eq. 10 term) it read changes."""
+"""SearchTracker's rollout cache: exact continuation of a search the budget cut, and the rewind of a
+search when a target or a contact point (the cost's Eq. 10 term) it read changes."""
 
 from __future__ import annotations
 
@@ -63,18 +63,64 @@ def test_a_target_change_invalidates_only_searches_that_read_it():
     near[:3] += 0.05
     tracker.set_tracking_target(1, np.array([8]), near, 1)
     rerun = tracker.rollout(0, _start(tracker), 1, 3)
-    assert rerun is not run and tracker.stats.rollouts == 2
+    assert rerun is not run and tracker.stats.rollouts == 2 and tracker.cache.rewound == 1
 
 
-def test_its_state_arrays_restore_targets_versions_and_the_still_valid_searches():
+def _moved(tracker: SearchTracker, frame: int) -> np.ndarray:
+    state = tracker.reference.kinematic_states(np.array([frame]), 1)
+    state[:, :3] += 0.05
+    return state
+
+
+def test_a_search_whose_target_changed_is_rewound_to_before_the_change_and_continued():
+    """Window 3, look-ahead 3: the boundary at frame 3 read frames up to 7 (6 ahead of frame 0, plus
+    one for the velocities), the one at 6 up to 10. A change at frame 11 keeps frames 0..6, and
+    what follows is the continuation over the new target; a change at frame 5 leaves the start
+    alone, and the rewound search is then the fresh search over the new target."""
+    tracker = _tracker()
+    run = tracker.rollout(0, _start(tracker), 1, 12)
+    assert run.rollout.frames[-1] == 12
+    tracker.set_tracking_target(1, np.array([11]), _moved(tracker, 11), 1)
+    again = tracker.rollout(0, _start(tracker), 1, 12)
+    assert tracker.cache.rewound == 1 and again.rollout.frames[-1] == 12
+    np.testing.assert_array_equal(again.rollout.states[:7], run.rollout.states[:7])
+    np.testing.assert_array_equal(again.rollout.rewards[:6], run.rollout.rewards[:6])
+    assert again.rollout.rewards[10] != run.rollout.rewards[10]  # the step onto frame 11, scored anew
+    steps = tracker.stats.control_steps
+    tracker.set_tracking_target(1, np.array([5]), _moved(tracker, 5), 1)
+    rewound = tracker.rollout(0, _start(tracker), 1, 12)
+    fresh = _tracker()
+    fresh.set_tracking_target(1, np.array([11]), _moved(fresh, 11), 1)
+    fresh.set_tracking_target(1, np.array([5]), _moved(fresh, 5), 1)
+    whole = fresh.rollout(0, _start(fresh), 1, 12)
+    np.testing.assert_array_equal(rewound.rollout.states, whole.rollout.states)
+    assert tracker.stats.control_steps - steps == fresh.stats.control_steps
+
+
+def test_a_search_handed_its_own_states_as_targets_keeps_its_place():
+    """Alg. 3 line 66 on a search: its own states at frames 1-4, more than the look-ahead behind
+    where it stands (frame 12), change nothing it goes on to read; a state it did not reach there,
+    or its own state near where it stands, does."""
+    tracker = _tracker()
+    run = tracker.rollout(0, _start(tracker), 1, 12)
+    own = np.arange(1, 5)
+    tracker.set_tracking_target(1, own, run.rollout.states[own], 1)
+    assert tracker.rollout(0, _start(tracker), 1, 12) is run and tracker.cache.rewound == 0
+    tracker.set_tracking_target(1, np.array([10]), run.rollout.states[[10]], 1)
+    assert tracker.rollout(0, _start(tracker), 1, 12) is not run and tracker.cache.rewound == 1
+    other = tracker.rollout(0, _start(tracker), 1, 12)
+    tracker.set_tracking_target(1, np.array([2]), _moved(tracker, 2), 1)
+    assert tracker.rollout(0, _start(tracker), 1, 12) is not other and tracker.cache.rewound == 2
+
+
+def test_its_state_arrays_restore_targets_versions_and_every_search():
     tracker = _tracker()
     kept = tracker.rollout(0, _start(tracker), 1, 3)  # reads frames 0..10
-    tracker.rollout(9, tracker.reference.kinematic_states(np.array([9]), 1)[0], 1, 3)
-    near = tracker.reference.kinematic_states(np.array([12]), 1)
-    near[:3] += 0.05
-    tracker.set_tracking_target(1, np.array([12]), near, 1)  # invalidates the search from frame 9 only
+    nine = tracker.reference.kinematic_states(np.array([9]), 1)[0]
+    tracker.rollout(9, nine, 1, 3)
+    tracker.set_tracking_target(1, np.array([12]), _moved(tracker, 12), 1)  # changes the search from frame 9 only
     arrays = tracker.state_arrays()
-    assert list(arrays["cache/keys"]) == [next(iter(tracker.cache.entries))]
+    assert sorted(arrays["cache/keys"]) == sorted(tracker.cache.entries)
     fresh = _tracker()
     fresh.load_state_arrays(arrays, "<test>")
     assert fresh.version == tracker.version and fresh.cache.hits == tracker.cache.hits
@@ -85,6 +131,10 @@ def test_its_state_arrays_restore_targets_versions_and_the_still_valid_searches(
     for name in ("frames", "states", "cps", "rewards"):
         np.testing.assert_array_equal(getattr(again.rollout, name), getattr(kept.rollout, name))
     np.testing.assert_array_equal(again.joints, kept.joints)
+    # the changed search is rewound alike in both
+    np.testing.assert_array_equal(fresh.rollout(9, nine, 1, 3).rollout.states,
+                                  tracker.rollout(9, nine, 1, 3).rollout.states)
+    assert fresh.cache.rewound == tracker.cache.rewound == 1
 
 
 def test_a_contact_table_change_invalidates_only_searches_that_read_it():

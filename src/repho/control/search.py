@@ -19,6 +19,7 @@ count, for any number of threads; :class:`SearchState` holds all that a resumed 
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -355,6 +356,38 @@ def _concat(a: BatchOutcome, b: BatchOutcome) -> BatchOutcome:
     return BatchOutcome(**{name: np.concatenate([getattr(a, name), getattr(b, name)])
                            for name in ("cost", "alive", "failed_rule", "targets", "states", "hand_contact",
                                         "step_cost", "counters")})
+
+
+def reads_before(frame: int, changed: int, direction: int, horizon: int) -> bool:
+    """Whether what a search knows at ``frame`` (a window boundary, or a window's end) was made
+    from targets strictly before ``changed`` in the direction of travel: the windows that led
+    there read up to ``horizon`` frames ahead of where they started, plus one frame for the
+    velocity differences."""
+    return (changed - (frame + direction * (horizon + 1))) * direction > 0
+
+
+def rewind(state: SearchState, changed: int, horizon: int) -> None:
+    """Cut ``state`` back to its last boundary whose elites were made from targets before frame
+    ``changed`` (:func:`reads_before`), because the targets from there on were replaced.
+
+    Nodes made after that point are dropped (so :func:`result_of` never returns a path through
+    the old targets), the visit counts of the windows that read the changed frames are cleared,
+    the backtracks are given back (the frames from there on are searched as new) and the search
+    may run again. What is kept was chosen as it was, so a rewound search is deterministic for
+    its history, not equal to a fresh search over the new targets: backtracks from the later
+    frames may have chosen part of it. The start boundary is always kept: with nothing before
+    ``changed`` it is the start state alone."""
+    d = state.direction
+    keep = [i for i, node in enumerate(state.nodes) if reads_before(node.frame, changed, d, horizon)]
+    new_id = {old: new for new, old in enumerate(keep)}
+    new_id[START] = START
+    state.nodes = [dataclasses.replace(state.nodes[i], parent=new_id[state.nodes[i].parent]) for i in keep]
+    stack = [state.stack[0]] + [b for b in state.stack[1:] if reads_before(b.frame, changed, d, horizon)]
+    state.stack = [Boundary(b.frame, [new_id[n] for n in b.nodes]) for b in stack]
+    state.visits = {f: v for f, v in state.visits.items() if reads_before(f, changed, d, horizon)}
+    state.backtracks = 0
+    state.stopped = ""
+    state.failed_by = ()
 
 
 def farthest_node(state: SearchState) -> int:

@@ -17,11 +17,13 @@ budget. What the recovery reads from it:
 The tracking target is the reference the search reads (``Reference.replace_targets``), shared
 with the candidate simulator. Rollouts are deterministic for (start, frame, direction, target,
 seed): a :class:`RolloutCache` lets the recovery ask for the same rollout twice without paying
-for it twice, and continues a search the time budget cut (the result pass starts from a state an
-earlier rollout already started from).
+for it twice, continues a search the time budget cut (the result pass starts from a state an
+earlier rollout already started from), and, when a B_track update or a new contact table changed
+targets a search read, cuts it back to before the first of them and continues from there instead
+of searching its unchanged frames again.
 
 :meth:`SearchTracker.state_arrays` is its state for the recovery's checkpoint: the targets B_track
-wrote (bit for bit), the contact tables, the target versions and the cache entries still valid.
+wrote (bit for bit), the contact tables, the target versions and every cache entry.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ import torch
 
 from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
-from repho.control.search import BUDGET, END, FRAME_LIMIT, Progress, SamplingTracker, SearchState, new_search, result_of
+from repho.control.search import (BUDGET, END, FRAME_LIMIT, Progress, SamplingTracker, SearchState, new_search,
+                                  result_of, rewind)
 from repho.control.state_io import search_state_arrays, search_state_from_arrays
 from repho.errors import input_error
 from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
@@ -72,7 +75,9 @@ class RolloutCache:
     start to the farthest window it reached, plus the look-ahead and one frame for the velocity
     differences. An entry is valid while none of those frames' targets or contact points changed since it ran; then
     asking for the same rollout returns it (finished) or continues it exactly where the time
-    budget cut it (the search state is resumable, docs/tracking.md)."""
+    budget cut it (the search state is resumable, docs/tracking.md). Asked for after a change, it
+    is rewound to its last window boundary made from targets before the first changed frame
+    (:func:`repho.control.search.rewind`) and continued from there."""
 
     entries: dict[str, CachedSearch] = field(default_factory=dict)
     """Key -> search."""
@@ -80,6 +85,8 @@ class RolloutCache:
     """Rollouts served finished from the cache."""
     continued: int = 0
     """Rollouts that continued a search the budget had cut."""
+    rewound: int = 0
+    """Searches cut back to before a target that changed under them (then continued)."""
 
     @staticmethod
     def key(frame: int, direction: int, state: np.ndarray, seed: int, max_steps: int) -> str:
@@ -152,7 +159,9 @@ class SearchTracker:
         key = RolloutCache.key(frame, direction, start, self.seed, max_steps)
         entry = self.cache.entries.get(key)
         if entry is not None and not self._unchanged(entry, direction):
-            entry = None
+            rewind(entry.search, self._first_change(entry, direction), self.cfg.horizon)
+            entry.run = None
+            self.cache.rewound += 1
         if entry is not None and entry.run is not None:
             self.cache.hits += 1
             return entry.run
@@ -185,16 +194,56 @@ class SearchTracker:
         lo, hi = frames_read(entry.search, self.cfg.horizon, self.num_frames)
         return int(self.changed[direction][lo:hi + 1].max()) <= entry.version
 
+    def _first_change(self, entry: CachedSearch, direction: int) -> int:
+        """The first frame, in the direction of travel, among those the entry's search read whose
+        target changed since it last ran."""
+        lo, hi = frames_read(entry.search, self.cfg.horizon, self.num_frames)
+        frames = lo + np.flatnonzero(self.changed[direction][lo:hi + 1] > entry.version)
+        return int(frames.min() if direction == 1 else frames.max())
+
     def set_tracking_target(self, direction: int, frames: np.ndarray, states: np.ndarray,
                             source_direction: int) -> None:
-        """B_track^direction[frames] <- states, in the reference the search reads."""
+        """B_track^direction[frames] <- states, in the reference the search reads.
+
+        A cached search whose own path passed every one of these frames it read in exactly the
+        state written there, at least a window's reach behind where it goes on from, keeps its
+        place: what it goes on to read did not change (the own-target writes of Alg. 3 line 66,
+        which hand a search its own states). Any other search that read one of the frames is
+        rewound to before it the next time it is asked for (:func:`repho.control.search.rewind`)."""
         if len(frames) == 0:
             return
-        targets = self.targets_from_states(np.asarray(states, dtype=np.float64))
-        self.reference.replace_targets(direction, np.asarray(frames), targets, source_direction)
+        frames = np.asarray(frames, dtype=np.int64)
+        states = np.asarray(states, dtype=np.float64)
+        own = [e for e in self.cache.entries.values()
+               if e.search.direction == direction and self._unchanged(e, direction)
+               and self._own_path(e, frames, states)]
+        targets = self.targets_from_states(states)
+        self.reference.replace_targets(direction, frames, targets, source_direction)
         self.sim.targets_changed()
         self.version[direction] += 1
-        self.changed[direction][np.asarray(frames, dtype=np.int64)] = self.version[direction]
+        self.changed[direction][frames] = self.version[direction]
+        for entry in own:
+            entry.version = self.version[direction]
+
+    def _own_path(self, entry: CachedSearch, frames: np.ndarray, states: np.ndarray) -> bool:
+        """Every frame of ``frames`` the entry's search read lies on its own path, holds the very
+        state of ``states`` and lies more than the look-ahead and one frame behind its current
+        boundary (the next window reads nothing there)."""
+        search = entry.search
+        lo, hi = frames_read(search, self.cfg.horizon, self.num_frames)
+        inside = (frames >= lo) & (frames <= hi)
+        if not inside.any():
+            return True
+        path = result_of(search)
+        at = {int(f): k for k, f in enumerate(path.frames)}
+        tip = search.frame
+        for f, state in zip(frames[inside], states[inside]):
+            k = at.get(int(f))
+            if k is None or not np.array_equal(path.states[k], state):
+                return False
+            if (tip - int(f)) * search.direction <= self.cfg.horizon + 1:
+                return False
+        return True
 
     def set_contact_table(self, direction: int, table: np.ndarray) -> None:
         """Eq. 10's contact points of ``direction``, in the reference the search's cost reads; the
@@ -217,7 +266,7 @@ class SearchTracker:
     def state_arrays(self) -> dict[str, np.ndarray]:
         """Targets written by B_track updates (the reference's packed rows, per direction, at the
         frames whose version is not 0), both contact tables, the target versions, the totals and
-        the cache entries that are still valid (an invalid one is never served again)."""
+        every cache entry (one whose targets changed is rewound when it is asked for again)."""
         out: dict[str, np.ndarray] = {
             "version": np.array([self.version[d] for d in DIRECTIONS], dtype=np.int64),
             "changed": np.stack([self.changed[d] for d in DIRECTIONS]),
@@ -229,8 +278,7 @@ class SearchTracker:
             out[f"targets/{direction_name(d)}/frames"] = frames
             out[f"targets/{direction_name(d)}/rows"] = self.reference.target_rows(d, frames)
             out[f"targets/{direction_name(d)}/replaced"] = self.reference.replaced[int(direction_index(d)), frames]
-        live = {key: e for key, e in self.cache.entries.items() if self._unchanged(e, e.search.direction)}
-        out.update(prefixed("cache", cache_arrays(RolloutCache(live, self.cache.hits, self.cache.continued))))
+        out.update(prefixed("cache", cache_arrays(self.cache)))
         return out
 
     def load_state_arrays(self, arrays: Mapping[str, np.ndarray], where: str) -> None:
@@ -289,7 +337,7 @@ def cache_arrays(cache: RolloutCache) -> dict[str, np.ndarray]:
     ``i/version``, ``i/search/...`` (:func:`repho.control.state_io.search_state_arrays`) and, once
     it ended on its own, ``i/run/...`` (:func:`rollout_arrays`)."""
     out: dict[str, np.ndarray] = {"keys": np.array(list(cache.entries), dtype=str),
-                                  "counts": np.array([cache.hits, cache.continued], dtype=np.int64)}
+                                  "counts": np.array([cache.hits, cache.continued, cache.rewound], dtype=np.int64)}
     for i, entry in enumerate(cache.entries.values()):
         out[f"{i}/version"] = np.array(entry.version, dtype=np.int64)
         out.update(prefixed(f"{i}/search", search_state_arrays(entry.search)))
@@ -301,14 +349,14 @@ def cache_arrays(cache: RolloutCache) -> dict[str, np.ndarray]:
 def cache_from_arrays(arrays: Mapping[str, np.ndarray], where: str) -> RolloutCache:
     """Inverse of :func:`cache_arrays`."""
     keys = need(arrays, "keys", where)
-    hits, continued = (int(x) for x in need(arrays, "counts", where))
+    hits, continued, rewound = (int(x) for x in need(arrays, "counts", where))
     entries = {}
     for i, key in enumerate(keys):
         run = section(arrays, f"{i}/run")
         entries[str(key)] = CachedSearch(search_state_from_arrays(section(arrays, f"{i}/search"), where),
                                          int(need(arrays, f"{i}/version", where)),
                                          rollout_from_arrays(run, where) if run else None)
-    return RolloutCache(entries, hits, continued)
+    return RolloutCache(entries, hits, continued, rewound)
 
 
 _ROLLOUT_ARRAYS = ("frames", "states", "cps", "rewards")
