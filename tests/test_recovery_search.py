@@ -93,3 +93,26 @@ def test_no_time_left_gives_kinematic_fallback_everywhere():
     assert tracker.calls == [] and report.counts.get("forward/rollouts", 0) == 0
     res = rec.result(_kin(), TerminationConfig(), time.monotonic() - 1.0)
     assert res.segments == (Segment(0, T - 1, False, FALLBACK),) and not res.simulated.any()
+
+
+def test_a_forward_search_that_tracks_the_whole_clip_ends_the_run():
+    """With nothing noisy the forward search of epoch 1 reaches the last frame: the epoch ends
+    there (no backward search, no Alg. 3 update), and the result is that search."""
+    tracker = ToyTracker(T)
+    rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(), SearchRecoveryConfig(), seed=0,
+                         passes=lambda run: True)
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert report.whole and rec.whole and tracker.calls == [(0, 1)]
+    assert report.events[-1].startswith("forward: the search from frame 0 reached the last frame")
+    assert rec.state_arrays()["whole"]
+    res = rec.result(_kin(), TerminationConfig(), time.monotonic() + 60)
+    assert res.segments == (Segment(0, T - 1, True, END),)
+
+
+def test_a_whole_forward_search_that_fails_against_the_input_or_the_switch_off_goes_on():
+    for passes, schedule in ((lambda run: False, SearchRecoveryConfig()),
+                             (lambda run: True, SearchRecoveryConfig(stop_when_whole=False))):
+        tracker = ToyTracker(T)
+        rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(), schedule, seed=0, passes=passes)
+        report = rec.run_epoch(time.monotonic() + 60)
+        assert not report.whole and tracker.calls[:2] == [(0, 1), (T - 1, -1)]

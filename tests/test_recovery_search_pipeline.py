@@ -35,15 +35,18 @@ def test_writes_the_run_result_and_the_buffers(run):
     # a search keeps no policy checkpoints, only the resumable one of its last epoch
     assert sorted(p.name for p in (root / "checkpoints").iterdir()) == ["search.npz"]
     summary = json.loads((root / "result.json").read_text())
-    assert summary["tracker"] == "sampling" and summary["epochs"] == 2
-    assert summary["searches"]["rollouts"] >= 2
+    # the forward search of epoch 1 tracks the 12 frames whole: the run ends, and the result pass
+    # takes that search from the cache
+    assert summary["tracker"] == "sampling" and summary["epochs"] == 1 and summary["stopped_by"] == "whole"
+    assert summary["searches"]["frames"] == FRAMES - 1 and summary["searches"]["cache_hits"] >= 1
     res = read_run_result(root)
     assert res.simulated.shape == (FRAMES,) and res.simulated[0]
     seg = json.loads((root / "segments.json").read_text())["segments"]
     assert seg[0]["start"] == 0 and seg[-1]["end"] == FRAMES - 1
     log = json.loads((root / "recovery_log.json").read_text())
-    assert [e["epoch"] for e in log] == [1, 2]
-    assert log[0]["events"][0].startswith("forward: 0 -> ")
+    assert [e["epoch"] for e in log] == [1]
+    assert log[0]["events"][0] == f"forward: 0 -> {FRAMES - 1} (ended)"
+    assert "the result is whole" in log[0]["events"][-1]
     with np.load(root / "buffers.npz") as b:
         assert b["forward/self/length"].shape == (FRAMES, 3) and b["forward/self/length"].max() > 0
 

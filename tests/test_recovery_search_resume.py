@@ -102,7 +102,9 @@ FRAMES = 12
 SMALL = {"control.samples": "16", "control.elites": "4", "control.rounds": "1", "control.lookahead": "3",
          # thresholds a 12-frame clip reaches, so the B_track updates write targets
          "recovery.n1": "2", "recovery.n2": "3", "recovery.l_valid_1": "3", "recovery.l_valid_2": "4",
-         "recovery.m": "1"}
+         "recovery.m": "1",
+         # the forward search tracks these 12 frames whole in epoch 1; the epochs after are the test
+         "search_recovery.stop_when_whole": "false"}
 SET = [arg for key, value in SMALL.items() for arg in ("--set", f"{key}={value}")]
 
 

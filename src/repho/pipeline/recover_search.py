@@ -50,7 +50,7 @@ from repho.pipeline.track import TrackProblem, build_track_problem
 from repho.presets import RunConfig
 from repho.recovery.buffers import to_arrays
 from repho.recovery.plots import close_figure, length_heatmap
-from repho.recovery.result import RecoveryResult, merge_fallback
+from repho.recovery.result import RecoveryResult, failure_position, merge_fallback
 from repho.recovery.search_recovery import Phase, SearchEpoch, SearchRecovery
 from repho.recovery.search_tracker import SearchTracker
 from repho.sim.config import RenderConfig
@@ -124,11 +124,14 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
                                 cfg.task.contact_point_distance, cfg.rl.seed)
         tracker.on_progress = window
         kin = {d: problem.reference.kinematic_states(np.arange(t_all), d) for d in (1, -1)}
-        recovery = SearchRecovery(tracker, kin, cfg.recovery, cfg.search_recovery, cfg.rl.seed)
+        recovery = SearchRecovery(tracker, kin, cfg.recovery, cfg.search_recovery, cfg.rl.seed,
+                                  lambda run: failure_position(run, check, cfg.task.termination)[0] is None)
         if saved is not None:
             recovery.load_state_arrays(saved.arrays, str(folder.search_checkpoint))
         stopped_by = "max_epochs"
         while recovery.epoch < cfg.search_recovery.max_epochs:
+            if recovery.whole:
+                break
             explore_deadline = deadline - result_reserve(budget, tracker.stats.seconds_per_frame, t_all)
             if time.monotonic() + progress.last_epoch_s >= explore_deadline:
                 stopped_by = "budget"
@@ -139,6 +142,8 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
                                  "counts": report.counts, "events": report.events})
             progress.elapsed_s = time.monotonic() - t0
             save_search_checkpoint(folder.search_checkpoint, recovery, progress, fingerprint)
+        if recovery.whole:
+            stopped_by = "whole"
         phase("result")
         res = recovery.result(check, cfg.task.termination, deadline)
     finally:

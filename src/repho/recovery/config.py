@@ -147,6 +147,12 @@ class SearchRecoveryConfig:
     (the recovery); 0: the very next frame, from whatever the buffer holds there, which for a run
     without epochs is the input (the baseline gets the same restart as the recovery, from what it
     has)."""
+    stop_when_whole: bool = True
+    """End the run as soon as a forward search from frame 0 reaches the last frame without an S.6
+    failure against the input: its trajectory is the result (the result pass returns it from the
+    cache), and further epochs could not add a frame to it. False: run the epochs the budget
+    allows anyway (the Alg. 3 updates may then replace targets that search tracked, and the
+    result pass searches those frames again)."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the

@@ -62,6 +62,9 @@ class SearchEpoch:
     ``track/...``: Alg. 3 writes."""
     events: list[str] = field(default_factory=list)
     """Human-readable notes: each rollout's range and end, mode switches, Alg. 3 updates."""
+    whole: bool = False
+    """A forward search from frame 0 reached the last frame without an S.6 failure against the
+    input (:attr:`SearchRecoveryConfig.stop_when_whole`): the epoch ended there, and the run ends."""
 
 
 @dataclass(frozen=True)
@@ -81,8 +84,12 @@ class SearchRecovery:
     """Buffers and samplers of both directions (one with ``forward_only``) over one tracker."""
 
     def __init__(self, tracker: ResumableTracker, kin_states: dict[int, np.ndarray], cfg: RecoveryConfig,
-                 schedule: SearchRecoveryConfig, seed: int) -> None:
-        """``kin_states``: per direction, K as (T, D) simulator states in that direction's time."""
+                 schedule: SearchRecoveryConfig, seed: int,
+                 passes: Callable[[InferenceRollout], bool] | None = None) -> None:
+        """``kin_states``: per direction, K as (T, D) simulator states in that direction's time;
+        ``passes``: whether a forward rollout holds every S.6 rule against the input (the result
+        pass's check), for :attr:`SearchRecoveryConfig.stop_when_whole`; None: it never stops early."""
+        self.passes = passes
         self.tracker = tracker
         self.cfg = schedule.recovery_config(cfg)
         self.schedule = schedule
@@ -94,6 +101,8 @@ class SearchRecovery:
         self.rng = np.random.default_rng(seed)
         self.epoch = 0
         """Epochs completed."""
+        self.whole = False
+        """An epoch ended because the result is whole (:attr:`SearchEpoch.whole`): no more epochs."""
 
     # ------------------------------------------------------------------------------- epochs
     def run_epoch(self, deadline: float, on_phase: Callable[[str], None] | None = None) -> SearchEpoch:
@@ -126,6 +135,16 @@ class SearchRecovery:
                 tally[f"{name}/self_writes"] += stats.self_writes
                 tally[f"{name}/cross_writes"] += stats.cross_writes
                 report.events.append(f"{name}: {frame} -> {run.rollout.t_end} ({self._ending(run)})")
+                if d == FORWARD and self._whole(frame, run):
+                    report.whole = True
+                    report.events.append("forward: the search from frame 0 reached the last frame, every S.6 rule "
+                                         "held against the input: the result is whole, the run ends")
+                    break
+            if report.whole:
+                self.whole = True
+                report.counts = dict(tally)
+                report.seconds = time.monotonic() - t0
+                return report
         if not self.cfg.forward_only and self.epoch % self.cfg.cross_period == 0:
             written = inter_cross_update(self.bufs[1], self.bufs[-1], self.cfg, self.epoch, self.kin,
                                          self.tracker.time_reversed)
@@ -158,6 +177,11 @@ class SearchRecovery:
         return Starts(frames=np.concatenate([frames, rest.frames]), slots=np.concatenate([[-1], rest.slots]),
                       states=np.concatenate([states, rest.states]), cps=np.concatenate([cps, rest.cps]))
 
+    def _whole(self, frame: int, run: InferenceRollout) -> bool:
+        """A forward rollout from frame 0 that reached the last frame and passes (``passes``)."""
+        return (self.schedule.stop_when_whole and self.passes is not None and frame == 0 and not run.terminated
+                and run.rollout.t_end == self.num_frames - 1 and self.passes(run))
+
     def _ending(self, run: InferenceRollout) -> str:
         if run.terminated:
             return "gave up: " + ("+".join(run.causes) or "no survivor")
@@ -189,13 +213,14 @@ class SearchRecovery:
 
     # ------------------------------------------------------------------------------- checkpoint
     def state_arrays(self) -> dict[str, np.ndarray]:
-        """Everything the next epoch depends on, as named arrays (module doc): ``epoch``,
+        """Everything the next epoch depends on, as named arrays (module doc): ``epoch``, ``whole``,
         ``directions``, ``rng`` (the bit generator's state, JSON), per direction
         ``buffers/<dir>/<self|cross|track>/<field>`` (states included) and
         ``sampler/<dir>/<adaptive|queue>`` (Alg. 2 line 6's mode and the traverse-RSI queue), and
         the tracker's state under ``tracker/``."""
         out: dict[str, np.ndarray] = {
             "epoch": np.array(self.epoch, dtype=np.int64),
+            "whole": np.array(self.whole),
             "directions": np.array(self.directions, dtype=np.int64),
             "rng": json_array(self.rng.bit_generator.state),
         }
@@ -222,6 +247,7 @@ class SearchRecovery:
             self.samplers[d].queue = np.array(need(arrays, f"sampler/{name}/queue", where), dtype=np.int64)
         self.rng.bit_generator.state = from_json_array(arrays, "rng", where)
         self.epoch = int(need(arrays, "epoch", where))
+        self.whole = bool(need(arrays, "whole", where))
         self.tracker.load_state_arrays(section(arrays, "tracker"), where)
 
     def _checked(self, bufs: DirectionBuffers, where: str) -> DirectionBuffers:
