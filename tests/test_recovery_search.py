@@ -116,3 +116,11 @@ def test_a_whole_forward_search_that_fails_against_the_input_or_the_switch_off_g
         rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(), schedule, seed=0, passes=passes)
         report = rec.run_epoch(time.monotonic() + 60)
         assert not report.whole and tracker.calls[:2] == [(0, 1), (T - 1, -1)]
+
+
+def test_the_tracking_target_update_runs_on_what_the_searches_found_when_no_time_is_left():
+    rec, tracker = _recovery()
+    rec.run_epoch(time.monotonic() + 60)
+    calls = len(tracker.calls)
+    assert rec.track_update(-1, time.monotonic() - 1.0) != (0, 0)  # a budget of 0 s, not a skip
+    assert len(tracker.calls) == calls + 1

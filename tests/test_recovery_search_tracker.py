@@ -197,3 +197,12 @@ def test_a_tracking_target_update_drops_the_reach_feed_forward_there_and_the_sta
     np.testing.assert_array_equal(fresh.reference.replaced, tracker.reference.replaced)
     restored = fresh.sim.nominal_targets(f, 1) - fresh.reference.hinge[0, f].reshape(-1).double().numpy()
     np.testing.assert_array_equal(restored, offset(f))  # the restored search leaves it out at f too
+
+
+def test_a_rollout_with_no_time_returns_what_the_search_found_without_searching():
+    tracker = _tracker()
+    cut = tracker.rollout(0, _start(tracker), 1, 12, budget_s=0.3)
+    steps = tracker.stats.control_steps
+    again = tracker.rollout(0, _start(tracker), 1, 12, budget_s=0.0)
+    assert tracker.stats.control_steps == steps
+    np.testing.assert_array_equal(again.rollout.states, cut.rollout.states)

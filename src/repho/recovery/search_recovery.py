@@ -193,13 +193,16 @@ class SearchRecovery:
         return cap if cap > 0 else self.num_frames
 
     def track_update(self, d: int, deadline: float) -> tuple[int, int]:
-        """Alg. 3 lines 56-71 for direction ``d``: the rollout from its best stored state, the
-        buffer writes, and the new targets handed to the tracker."""
+        """Alg. 3 lines 56-71 for direction ``d``: the rollout from its best stored state (given
+        the time left before ``deadline``, none at all when it has passed), the buffer writes, and
+        the new targets handed to the tracker."""
         bufs = self.bufs[d]
         t_best, s_best = best_state(bufs)
-        left = deadline - time.monotonic()
-        if left <= 0:
+        if bufs.self_.length[t_best, s_best] == 0:  # no rollout of this direction got anywhere yet
             return 0, 0
+        # the search from that state goes on with the time left; with none left it is what the
+        # search from there found so far (the cache holds it: the epoch's own search)
+        left = max(deadline - time.monotonic(), 0.0)
         run = self.tracker.rollout(t_best, bufs.self_.state[t_best, s_best], d, self.num_frames, left)
         opp = self.bufs.get(-d)
         stats = track_update(bufs, opp, run.rollout.frames, run.rollout.states, self.cfg, self.epoch)
