@@ -34,6 +34,8 @@ def test_track_writes_every_output_and_evaluate_reads_it(clip, tmp_path, capsys)
     assert main(["track", str(clip), "--out", str(run), *SMALL]) == 0
     report = json.loads((run / "track.json").read_text())
     assert report["finished"] and not report["partial"] and report["frames_tracked"] == 12
+    last = report["last_frame_against_input"]
+    assert last["frame"] == 11 and last["joints_m"] < last["joints_threshold_m"]
     # the start state's report (docs/tracking.md, Outputs)
     assert set(report["start_state"]) == set(StartReport(0.0, 0.0, (0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0.0, 0).to_json())
     for name in ("result.npz", "controls.npz", "segments.json", "track_cost.png", "search_state.npz", "config.json"):
@@ -57,6 +59,22 @@ def test_a_frame_budget_gives_a_partial_result_marked_as_such(clip, tmp_path):
     assert res.simulated.sum() == 4 and not res.simulated[4:].any()
     segments = json.loads((run / "segments.json").read_text())["segments"]
     assert segments[-1] == {"start": 4, "end": 11, "simulated": False, "ended_by": "kinematic_fallback"}
+
+
+def test_a_search_that_gives_up_says_where_it_was_stuck_and_how_near_the_rules(clip, tmp_path, capsys):
+    run = tmp_path / "run"
+    impossible = ["--set", "task.termination.joints_threshold=0.0001", "--set", "control.max_backtracks=0",
+                  "--set", "control.retries=0"]
+    assert main(["track", str(clip), "--out", str(run), *SMALL, *impossible]) == 0
+    report = json.loads((run / "track.json").read_text())
+    assert report["partial"] and report["frames_tracked"] == 1
+    stall = report["last_failed_window"]
+    assert stall["after_frame"] == 0 and list(stall["candidates_failed_by"]) == ["joints"]
+    last = report["last_frame_against_input"]
+    assert last["frame"] == 0 and last["joints_threshold_m"] == 0.0001 and last["object_points_m"] < 0.05
+    out = capsys.readouterr().out
+    assert "last window with no survivor: after frame 0 (candidates failed by: joints " in out
+    assert "at frame 0: object points" in out
 
 
 def test_bad_input_is_one_line_and_leaves_no_output(tmp_path, capsys):

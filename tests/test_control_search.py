@@ -12,8 +12,9 @@ from repho.assets.scene import build_scene
 from repho.control.candidates import BatchOutcome, make_simulator
 from repho.control.config import TrackerConfig
 from repho.control.result import replay_controls
-from repho.control.search import END, START, Boundary, Node, SamplingTracker, _merge, farthest_node, new_search, result_of
-from repho.control.state_io import load_search_state, save_search_state
+from repho.control.search import (END, START, Boundary, Node, SamplingTracker, _merge, farthest_node, new_search,
+                                  result_of, rewind)
+from repho.control.state_io import load_search_state, save_search_state, search_state_arrays, search_state_from_arrays
 from repho.data.example import generate_example
 from repho.presets import resolve
 from repho.sim.config import SimConfig
@@ -165,3 +166,22 @@ def test_the_result_after_a_backtrack_is_the_trajectory_that_reached_farthest():
     assert r.frames.tolist() == list(range(7)) and r.states[-1, 0] == 6.0
     state.stack.append(Boundary(6, [2, 3]))  # the boundary is the farthest: its best elite
     assert farthest_node(state) == 2
+
+
+def test_a_window_no_candidate_survives_is_recorded_with_the_rules_that_stopped_it():
+    cfg, _, _, _ = _problem()
+    term = dataclasses.replace(cfg.task.termination, joints_threshold=1e-4)
+    task = dataclasses.replace(cfg.task, termination=term)
+    tracker, backend = _tracker(SMALL.replace(retries=1, max_backtracks=1), task=task)
+    try:
+        state = tracker.run(_start())
+    finally:
+        backend.close()
+    assert state.stall_frame == 0 and set(state.stall_deaths) == {"joints"}
+    assert state.stall_deaths["joints"] > 0
+    r = result_of(state)
+    assert (r.stall_frame, r.stall_deaths) == (state.stall_frame, state.stall_deaths)
+    again = search_state_from_arrays(search_state_arrays(state), "<test>")
+    assert (again.stall_frame, again.stall_deaths) == (state.stall_frame, state.stall_deaths)
+    rewind(state, 0, 3)
+    assert state.stall_frame == -1 and state.stall_deaths == {}

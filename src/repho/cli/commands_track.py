@@ -109,6 +109,14 @@ def _print_report(root: Path, report: dict) -> None:
     print(f"{state}: {report['frames_tracked']} of {report['frames']} frames tracked {report['direction']} "
           f"in {report['seconds']:.0f} s ({report['control_steps']} control steps, {report['backtracks']} backtracks)")
     print(f"stopped: {report['stopped']}")
+    stall, last = report["last_failed_window"], report["last_frame_against_input"]
+    if not report["finished"] and stall is not None:
+        rules = ", ".join(f"{rule} {n}" for rule, n in stall["candidates_failed_by"].items())
+        print(f"last window with no survivor: after frame {stall['after_frame']} (candidates failed by: {rules})")
+    if not report["finished"]:
+        print(f"at frame {last['frame']}: object points {last['object_points_m']:.2f} m from the input "
+              f"(S.6 (i) at {last['object_points_threshold_m']:.2f}), joints {last['joints_m']:.2f} m "
+              f"((iv) at {last['joints_threshold_m']:.2f})")
     print(f"against the input: MPJPE {err['mpjpe_body_cm']:.1f} cm, object {err['object_position_cm']:.1f} cm / "
           f"{err['object_rotation_deg']:.1f} deg")
     outputs = report["outputs"]

@@ -40,6 +40,11 @@ class TrackResult:
     """Wall time of the search."""
     backtracks: int
     """Backtracks used."""
+    stall_frame: int
+    """:attr:`repho.control.search.SearchState.stall_frame`: where the last window no candidate
+    survived starts (-1: none)."""
+    stall_deaths: dict[str, int]
+    """Its candidates killed per S.6 rule (and ``nonfinite``)."""
     state_dim: int
     """S."""
 

@@ -105,6 +105,12 @@ class SearchState:
     failed_by: tuple[str, ...] = ()
     """When it gave up: the S.6 rules (and ``nonfinite``) that killed the last window's candidates,
     most frequent first; () otherwise."""
+    stall_frame: int = -1
+    """Boundary frame of the last window no candidate survived after all its retries (what made
+    it backtrack or give up); -1 while there was none. With :attr:`stall_deaths` it says where and
+    why a search that ran out of time was stuck."""
+    stall_deaths: dict[str, int] = field(default_factory=dict)
+    """That window's candidates killed per S.6 rule (and ``nonfinite``), over all its tries."""
     start_plan: np.ndarray | None = None
     """(knots, 153) PD-target offset knots the first window's candidates are drawn around (and the
     start elite's unperturbed candidate follows); None = zeros, the reference's own targets. A
@@ -234,6 +240,7 @@ class SamplingTracker:
         if pool is not None:
             self._commit(state, boundary, pool)
             return
+        state.stall_frame, state.stall_deaths = f, dict(deaths)
         depth = min(visit + 1, len(state.stack) - 1, self.cfg.max_backtracks - state.backtracks)
         if depth > 0:  # the n-th failure at this frame goes n windows back
             del state.stack[-depth:]
@@ -388,6 +395,7 @@ def rewind(state: SearchState, changed: int, horizon: int) -> None:
     state.backtracks = 0
     state.stopped = ""
     state.failed_by = ()
+    state.stall_frame, state.stall_deaths = -1, {}
 
 
 def farthest_node(state: SearchState) -> int:
@@ -440,5 +448,7 @@ def result_of(state: SearchState) -> TrackResult:
         physics_steps=state.physics_steps,
         seconds=state.seconds,
         backtracks=state.backtracks,
+        stall_frame=state.stall_frame,
+        stall_deaths=dict(state.stall_deaths),
         state_dim=s_dim,
     )

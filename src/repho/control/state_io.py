@@ -34,6 +34,7 @@ def search_state_arrays(state: SearchState) -> dict[str, np.ndarray]:
         "end_frame": state.end_frame, "seed": state.seed, "backtracks": state.backtracks, "stopped": state.stopped,
         "control_steps": state.control_steps, "physics_steps": state.physics_steps, "seconds": state.seconds,
         "windows": state.windows, "failed_by": list(state.failed_by),
+        "stall_frame": state.stall_frame, "stall_deaths": state.stall_deaths,
     }
     return {
         "meta": np.array(json.dumps(meta)),
@@ -84,8 +85,9 @@ def search_state_from_arrays(data: Mapping[str, np.ndarray], where: str | Path) 
         raise input_error(where, "meta", f"unreadable search state ({exc})") from None
     if meta.get("schema") != SCHEMA:
         raise input_error(where, "schema", f"expected {SCHEMA!r}, got {meta.get('schema')!r}")
-    if "failed_by" not in meta:
-        raise input_error(where, "failed_by", "missing (a search state of an older repho: start the run again)")
+    for key in ("failed_by", "stall_frame", "stall_deaths"):
+        if key not in meta:
+            raise input_error(where, key, "missing (a search state of an older repho: start the run again)")
     try:
         return _search_state(data, meta)
     except (KeyError, IndexError, ValueError) as exc:
@@ -111,6 +113,7 @@ def _search_state(data: Mapping[str, np.ndarray], meta: dict) -> SearchState:
         backtracks=int(meta["backtracks"]), stopped=str(meta["stopped"]), control_steps=int(meta["control_steps"]),
         physics_steps=int(meta["physics_steps"]), seconds=float(meta["seconds"]), windows=int(meta["windows"]),
         failed_by=tuple(str(r) for r in meta["failed_by"]),
+        stall_frame=int(meta["stall_frame"]), stall_deaths={str(k): int(v) for k, v in meta["stall_deaths"].items()},
         start_plan=_start_plan(data),
     )
 

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from repho.assets.scene import Scene, build_scene
 from repho.control.candidates import make_simulator
@@ -40,7 +41,10 @@ from repho.sim.config import RenderConfig
 from repho.sim.factory import make_backend
 from repho.sim.render import render_side_by_side, write_video
 from repho.sim.state import StateLayout, sequence_from_states
+from repho.task.config import TerminationConfig
 from repho.task.reference import Reference, StateTargets, build_reference
+from repho.task.terminations import mean_distance
+from repho.task.torch_rotations import quat_to_matrix as torch_quat_to_matrix
 from repho.utils.atomic import atomic_path, write_text_atomic
 
 SEARCH_STATE = "search_state.npz"
@@ -193,8 +197,10 @@ def write_outputs(problem: TrackProblem, root: Path, cfg: RunConfig, result: Tra
         "physics_steps": result.physics_steps,
         "control_steps_per_s": round(result.control_steps / max(result.seconds, 1e-9), 1),
         "backtracks": result.backtracks,
+        "last_failed_window": last_failed_window(result),
         "start_state": start_report,
         "errors_against_input": errors_against_reference(problem, result),
+        "last_frame_against_input": last_frame_errors(problem, result, cfg.task.termination),
         "notes": problem.notes,
         "outputs": {"result": str(root / "result.npz"), "controls": str(root / CONTROLS_NPZ),
                     "segments": str(root / SEGMENTS_JSON), "cost_plot": str(root / COST_PNG)},
@@ -243,6 +249,37 @@ def errors_against_reference(problem: TrackProblem, result: TrackResult) -> dict
             got.object_pos, ref.object_pos[d, f].double().numpy()).mean()), 2),
         "object_rotation_deg": round(float(np.degrees(accuracy.object_rotation_error(
             quat_to_matrix(got.object_quat), want_rot)).mean()), 2),
+    }
+
+
+def last_failed_window(result: TrackResult) -> dict | None:
+    """Where the search last found no way on and what stopped its candidates (None: it never
+    failed a window): ``after_frame``, ``candidates_failed_by`` (S.6 rule -> candidates), most
+    frequent first."""
+    if result.stall_frame < 0:
+        return None
+    ranked = sorted(result.stall_deaths.items(), key=lambda kv: -kv[1])
+    return {"after_frame": result.stall_frame, "candidates_failed_by": dict(ranked)}
+
+
+def last_frame_errors(problem: TrackProblem, result: TrackResult, term: TerminationConfig) -> dict:
+    """The farthest frame reached and, there, the S.6 quantities against the target the search
+    followed: object points (i) and joints (iv), mean distance in metres, beside their thresholds;
+    how near a search that stopped was to the rules."""
+    got = StateTargets(problem.scene)(result.states[-1:])
+    d, ref = (0 if result.direction == 1 else 1), problem.reference
+    frames = torch.as_tensor(result.frames[-1:])
+    pos = torch.as_tensor(got.object_pos, dtype=torch.float32)
+    rot = torch_quat_to_matrix(torch.as_tensor(got.object_quat, dtype=torch.float32))
+    got_points = ref.world_points(pos, rot, term.num_object_points)
+    want_points = ref.world_points(ref.object_pos[d, frames], ref.object_rot[d, frames], term.num_object_points)
+    joints = torch.as_tensor(got.body_pos, dtype=torch.float32)
+    return {
+        "frame": int(frames[0]),
+        "object_points_m": round(float(mean_distance(got_points, want_points)[0]), 3),
+        "object_points_threshold_m": term.object_points_threshold,
+        "joints_m": round(float(mean_distance(joints, ref.body_pos[d, frames])[0]), 3),
+        "joints_threshold_m": term.joints_threshold,
     }
 
 

@@ -22,9 +22,15 @@ RULES = ("object", "contact", "root_height", "joints")
 """Names of the S.6 rules (i)-(iv), in the paper's order; keys of every per-rule result."""
 
 
+def mean_distance(sim: torch.Tensor, ref: torch.Tensor) -> torch.Tensor:
+    """(B, N, 3) simulated and reference points -> (B,) their mean distance (what S.6 (i) and (iv)
+    compare with a threshold)."""
+    return torch.linalg.vector_norm(sim - ref, dim=-1).mean(dim=-1)
+
+
 def object_points_failed(sim_points: torch.Tensor, ref_points: torch.Tensor, threshold: float) -> torch.Tensor:
     """S.6 (i). (B, P, 3) simulated and reference object points -> (B,) bool, mean distance > threshold."""
-    return torch.linalg.vector_norm(sim_points - ref_points, dim=-1).mean(dim=-1) > threshold
+    return mean_distance(sim_points, ref_points) > threshold
 
 
 def contact_loss_update(
@@ -56,7 +62,7 @@ def root_too_low(root_height: torch.Tensor, threshold: float) -> torch.Tensor:
 
 def joints_failed(sim_joints: torch.Tensor, ref_joints: torch.Tensor, threshold: float) -> torch.Tensor:
     """S.6 (iv). (B, 52, 3) simulated and reference joints -> (B,) bool, mean distance > threshold."""
-    return torch.linalg.vector_norm(sim_joints - ref_joints, dim=-1).mean(dim=-1) > threshold
+    return mean_distance(sim_joints, ref_joints) > threshold
 
 
 def physics_failed(
