@@ -122,5 +122,24 @@ def test_the_tracking_target_update_runs_on_what_the_searches_found_when_no_time
     rec, tracker = _recovery()
     rec.run_epoch(time.monotonic() + 60)
     calls = len(tracker.calls)
-    assert rec.track_update(-1, time.monotonic() - 1.0) != (0, 0)  # a budget of 0 s, not a skip
-    assert len(tracker.calls) == calls + 1
+    written = rec.track_updates(time.monotonic() - 1.0)  # a budget of 0 s, not a skip
+    assert written[-1] != (0, 0) and len(tracker.calls) == calls + 2
+
+
+def test_the_tracking_target_update_rolls_both_directions_out_before_it_writes():
+    rec, tracker = _recovery()
+    log: list[str] = []
+    roll, write = tracker.rollout, tracker.set_tracking_target
+
+    def logged_rollout(*args, **kwargs):
+        log.append("rollout")
+        return roll(*args, **kwargs)
+
+    def logged_write(*args, **kwargs):
+        log.append("write")
+        return write(*args, **kwargs)
+
+    tracker.rollout, tracker.set_tracking_target = logged_rollout, logged_write
+    rec.run_epoch(time.monotonic() + 60)
+    first_write = log.index("write")
+    assert log[:first_write] == ["rollout"] * 4 and "rollout" not in log[first_write:]

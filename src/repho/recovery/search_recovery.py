@@ -11,9 +11,11 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
   of lines 23-39 on what it passed;
 - every ``cross_period`` epochs the inter-direction cross update (Alg. 3 lines 41-53), every
   ``track_period`` epochs the tracking-target update (lines 54-73): a rollout of each direction
-  from its best stored state, whose states replace B_track where the stricter conditions hold;
-  the new targets go into the reference the searches read; within an epoch each direction gets an
-  equal share of the time left;
+  from its best stored state (both before any write), whose states replace B_track where the
+  stricter conditions hold; the new targets go into the reference the searches read; within an
+  epoch each direction gets an equal share of the time left; a forward search from frame 0 that
+  reaches the last frame and passes S.6 against the input ends the epoch and the run
+  (``stop_when_whole``);
 - **result**: the forward rollout from frame 0 with restarts from buffer states, S.6 checked
   against the input (:func:`repho.recovery.result.recover_result`), given the time left.
 
@@ -154,8 +156,7 @@ class SearchRecovery:
         if self.cfg.kinematic_update and self.epoch % self.cfg.track_period == 0:
             if on_phase is not None:
                 on_phase(f"epoch {self.epoch}: tracking targets")
-            for d in self.directions:
-                own, opp = self.track_update(d, deadline)
+            for d, (own, opp) in self.track_updates(deadline).items():
                 tally[f"track/{direction_name(d)}_own"] += own
                 tally[f"track/{direction_name(d)}_opponent"] += opp
                 report.events.append(f"tracking target from {direction_name(d)}: {own} own / {opp} opponent frames")
@@ -192,27 +193,41 @@ class SearchRecovery:
         cap = self.schedule.max_rollout_frames
         return cap if cap > 0 else self.num_frames
 
-    def track_update(self, d: int, deadline: float) -> tuple[int, int]:
-        """Alg. 3 lines 56-71 for direction ``d``: the rollout from its best stored state (given
-        the time left before ``deadline``, none at all when it has passed), the buffer writes, and
-        the new targets handed to the tracker."""
+    def track_updates(self, deadline: float) -> dict[int, tuple[int, int]]:
+        """Alg. 3 lines 55-72: per direction the rollout from its best stored state (given the
+        time left before ``deadline``, none at all when it has passed), all of them before any
+        write, then each one's buffer writes and the new targets handed to the tracker; per
+        direction (own, opponent) frames written. Rolling out both first keeps a search from
+        being rewound, within the update, by the other direction's writes (the paper rolls the
+        two policies out side by side)."""
+        runs = {d: self._track_rollout(d, deadline) for d in self.directions}
+        written = {}
+        for d in self.directions:
+            run = runs[d]
+            if run is None:
+                written[d] = (0, 0)
+                continue
+            stats = track_update(self.bufs[d], self.bufs.get(-d), run.rollout.frames, run.rollout.states, self.cfg,
+                                 self.epoch)
+            for x in (d, -d):
+                if x in self.bufs:
+                    tb = self.bufs[x].track
+                    frames = np.flatnonzero((tb.epoch == self.epoch) & (tb.writer == d))
+                    if len(frames):
+                        self.tracker.set_tracking_target(x, frames, tb.state[frames], d)
+            written[d] = (stats.own_writes, stats.opponent_writes)
+        return written
+
+    def _track_rollout(self, d: int, deadline: float) -> InferenceRollout | None:
+        """Alg. 3 line 59 for direction ``d``; None when no rollout of it got anywhere yet."""
         bufs = self.bufs[d]
         t_best, s_best = best_state(bufs)
-        if bufs.self_.length[t_best, s_best] == 0:  # no rollout of this direction got anywhere yet
-            return 0, 0
+        if bufs.self_.length[t_best, s_best] == 0:
+            return None
         # the search from that state goes on with the time left; with none left it is what the
         # search from there found so far (the cache holds it: the epoch's own search)
         left = max(deadline - time.monotonic(), 0.0)
-        run = self.tracker.rollout(t_best, bufs.self_.state[t_best, s_best], d, self.num_frames, left)
-        opp = self.bufs.get(-d)
-        stats = track_update(bufs, opp, run.rollout.frames, run.rollout.states, self.cfg, self.epoch)
-        for x in (d, -d):
-            if x in self.bufs:
-                tb = self.bufs[x].track
-                frames = np.flatnonzero((tb.epoch == self.epoch) & (tb.writer == d))
-                if len(frames):
-                    self.tracker.set_tracking_target(x, frames, tb.state[frames], d)
-        return stats.own_writes, stats.opponent_writes
+        return self.tracker.rollout(t_best, bufs.self_.state[t_best, s_best], d, self.num_frames, left)
 
     # ------------------------------------------------------------------------------- checkpoint
     def state_arrays(self) -> dict[str, np.ndarray]:
