@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 
@@ -135,15 +136,21 @@ def test_tight_s6_rules_hold_on_every_chosen_state():
     assert len(dist) > 0 and (dist <= 0.06).all()
 
 
-def test_an_impossible_window_stops_with_a_clear_reason():
+@functools.lru_cache(maxsize=1)
+def _impossible_search():
+    """A search whose first window nothing survives (S.6 (iv) at 0.1 mm), given up."""
     cfg, _, _, _ = _problem()
     term = dataclasses.replace(cfg.task.termination, joints_threshold=1e-4)  # nothing can stay that close
     task = dataclasses.replace(cfg.task, termination=term)
     tracker, backend = _tracker(SMALL.replace(retries=1, max_backtracks=1), task=task)
     try:
-        state = tracker.run(_start())
+        return tracker.run(_start())
     finally:
         backend.close()
+
+
+def test_an_impossible_window_stops_with_a_clear_reason():
+    state = _impossible_search()
     assert state.stopped.startswith("no candidate survived the window after frame 0")
     assert "joints" in state.stopped
     r = result_of(state)
@@ -169,14 +176,7 @@ def test_the_result_after_a_backtrack_is_the_trajectory_that_reached_farthest():
 
 
 def test_a_window_no_candidate_survives_is_recorded_with_the_rules_that_stopped_it():
-    cfg, _, _, _ = _problem()
-    term = dataclasses.replace(cfg.task.termination, joints_threshold=1e-4)
-    task = dataclasses.replace(cfg.task, termination=term)
-    tracker, backend = _tracker(SMALL.replace(retries=1, max_backtracks=1), task=task)
-    try:
-        state = tracker.run(_start())
-    finally:
-        backend.close()
+    state = copy.deepcopy(_impossible_search())
     assert state.stall_frame == 0 and set(state.stall_deaths) == {"joints"}
     assert state.stall_deaths["joints"] > 0
     r = result_of(state)
