@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -143,3 +144,12 @@ def test_the_tracking_target_update_rolls_both_directions_out_before_it_writes()
     rec.run_epoch(time.monotonic() + 60)
     first_write = log.index("write")
     assert log[:first_write] == ["rollout"] * 4 and "rollout" not in log[first_write:]
+
+
+def test_a_search_its_time_share_stopped_is_logged_with_where_it_was_stuck():
+    rec, tracker = _recovery()
+    run = tracker.rollout(0, kinematic_states(T)[1][0], 1, 10)
+    assert rec._ending(run) == "stopped: time share or max_rollout_frames"
+    note = "last window with no survivor after frame 6 (object 9)"
+    stuck = dataclasses.replace(run, stuck=note)
+    assert rec._ending(stuck) == f"stopped: time share or max_rollout_frames; {note}"

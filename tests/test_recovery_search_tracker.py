@@ -12,11 +12,12 @@ from repho.control.candidates import make_simulator
 from repho.control.config import TrackerConfig
 from repho.data.example import generate_example
 from repho.presets import resolve
-from repho.recovery.search_tracker import SearchTracker
+from repho.recovery.search_tracker import SearchTracker, cache_from_arrays
 from repho.sim.config import SimConfig
 from repho.sim.factory import make_backend
 from repho.sim.state import StateLayout
 from repho.task.reference import StateTargets, build_reference
+from repho.utils.array_dict import section
 
 T = 16
 TC = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=1)
@@ -206,3 +207,15 @@ def test_a_rollout_with_no_time_returns_what_the_search_found_without_searching(
     again = tracker.rollout(0, _start(tracker), 1, 12, budget_s=0.0)
     assert tracker.stats.control_steps == steps
     np.testing.assert_array_equal(again.rollout.states, cut.rollout.states)
+
+
+def test_a_search_the_budget_stopped_says_where_it_was_stuck_and_the_cache_keeps_it():
+    tracker = _tracker()
+    tracker.rollout(0, _start(tracker), 1, 12, budget_s=0.0)
+    (entry,) = tracker.cache.entries.values()
+    entry.search.stall_frame, entry.search.stall_deaths = 3, {"joints": 2, "object": 5}
+    run = tracker.rollout(0, _start(tracker), 1, 12, budget_s=0.0)
+    assert run.stuck == "last window with no survivor after frame 3 (object 5, joints 2)"
+    entry.run = run  # as a finished search's is
+    again = cache_from_arrays(section(tracker.state_arrays(), "cache"), "<test>")
+    assert next(iter(again.entries.values())).run.stuck == run.stuck

@@ -34,6 +34,10 @@ class InferenceRollout:
     """The physics failed (non-finite / exploding state) at the last step."""
     causes: tuple[str, ...]
     """Termination rules that fired at the last step."""
+    stuck: str = ""
+    """Where and why the tracker was stuck when its budget ended it ("" when it was not, or
+    cannot say): the sampling tracker's last window with no survivor and the S.6 rules that
+    stopped its candidates."""
 
 
 def _np(x) -> np.ndarray:

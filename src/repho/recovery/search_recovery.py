@@ -187,7 +187,9 @@ class SearchRecovery:
         if run.terminated:
             return "gave up: " + ("+".join(run.causes) or "no survivor")
         last = self.num_frames - 1 if run.rollout.direction == FORWARD else 0
-        return "ended" if run.rollout.t_end == last else "stopped: time share or max_rollout_frames"
+        if run.rollout.t_end == last:
+            return "ended"
+        return "stopped: time share or max_rollout_frames" + (f"; {run.stuck}" if run.stuck else "")
 
     def _max_steps(self) -> int:
         cap = self.schedule.max_rollout_frames

@@ -185,6 +185,8 @@ class SearchTracker:
         gave_up = search.stopped not in ("", END, BUDGET, FRAME_LIMIT)
         run = self._measured(res.frames, res.states, res.hand_contact, res.step_cost, direction, gave_up,
                              search.failed_by)
+        if not gave_up and search.stopped != END and search.stall_frame >= 0:
+            run = dataclasses.replace(run, stuck=stall_note(search))
         entry.version = self.version[direction]
         entry.run = None if search.stopped in (BUDGET, FRAME_LIMIT) else run
         return run
@@ -332,6 +334,13 @@ class SearchTracker:
         return np.concatenate(joints), np.concatenate(points)
 
 
+def stall_note(search: SearchState) -> str:
+    """``last window with no survivor after frame F (object 3072, joints 12)``."""
+    ranked = sorted(search.stall_deaths.items(), key=lambda kv: -kv[1])
+    rules = ", ".join(f"{rule} {n}" for rule, n in ranked) or "none simulated"
+    return f"last window with no survivor after frame {search.stall_frame} ({rules})"
+
+
 def cache_arrays(cache: RolloutCache) -> dict[str, np.ndarray]:
     """``cache`` as named arrays: ``keys``, ``counts`` (hits, continued) and per entry i
     ``i/version``, ``i/search/...`` (:func:`repho.control.state_io.search_state_arrays`) and, once
@@ -370,6 +379,7 @@ def rollout_arrays(run: InferenceRollout) -> dict[str, np.ndarray]:
     out["direction"] = np.array(run.rollout.direction, dtype=np.int64)
     out["flags"] = np.array([run.terminated, run.nonfinite], dtype=bool)
     out["causes"] = np.array(list(run.causes), dtype=str)
+    out["stuck"] = np.array(run.stuck)
     return out
 
 
@@ -379,4 +389,5 @@ def rollout_from_arrays(arrays: Mapping[str, np.ndarray], where: str) -> Inferen
     terminated, nonfinite = (bool(x) for x in need(arrays, "flags", where))
     rollout = Rollout(int(need(arrays, "direction", where)), *(part[name] for name in _ROLLOUT_ARRAYS))
     return InferenceRollout(rollout, *(part[name] for name in _MEASURED_ARRAYS), terminated=terminated,
-                            nonfinite=nonfinite, causes=tuple(str(c) for c in need(arrays, "causes", where)))
+                            nonfinite=nonfinite, causes=tuple(str(c) for c in need(arrays, "causes", where)),
+                            stuck=str(need(arrays, "stuck", where)))
