@@ -103,6 +103,8 @@ class _Bar:
 
 
 def _print_report(root: Path, report: dict) -> None:
+    from repho.control.search import deaths_text
+
     err = report["errors_against_input"]
     state = "finished" if report["finished"] else "PARTIAL"
     print(f"run folder: {root}")
@@ -111,8 +113,8 @@ def _print_report(root: Path, report: dict) -> None:
     print(f"stopped: {report['stopped']}")
     stall, last = report["last_failed_window"], report["last_frame_against_input"]
     if not report["finished"] and stall is not None:
-        rules = ", ".join(f"{rule} {n}" for rule, n in stall["candidates_failed_by"].items())
-        print(f"last window with no survivor: after frame {stall['after_frame']} (candidates failed by: {rules})")
+        print(f"last window with no survivor: after frame {stall['after_frame']} "
+              f"(candidates failed by: {deaths_text(stall['candidates_failed_by'])})")
     if not report["finished"]:
         print(f"at frame {last['frame']}: object points {last['object_points_m']:.2f} m from the input "
               f"(S.6 (i) at {last['object_points_threshold_m']:.2f}), joints {last['joints_m']:.2f} m "

@@ -246,12 +246,10 @@ class SamplingTracker:
             del state.stack[-depth:]
             state.backtracks += depth
             return
-        ranked = sorted(deaths.items(), key=lambda kv: -kv[1])
-        why = ", ".join(f"{rule} {count}" for rule, count in ranked)
-        state.failed_by = tuple(rule for rule, _ in ranked)
+        state.failed_by = tuple(ranked_deaths(deaths))
         state.stopped = (f"no candidate survived the window after frame {f} "
                          f"({self.cfg.retries + 1 - first_level} tries, {state.backtracks} backtracks used; "
-                         f"candidates failed by: {why or 'none simulated'})")
+                         f"candidates failed by: {deaths_text(deaths)})")
 
     # ------------------------------------------------------------------------------ one window
     def _elites(self, state: SearchState, boundary: Boundary) -> tuple[np.ndarray, np.ndarray, list[Node | None]]:
@@ -363,6 +361,16 @@ def _concat(a: BatchOutcome, b: BatchOutcome) -> BatchOutcome:
     return BatchOutcome(**{name: np.concatenate([getattr(a, name), getattr(b, name)])
                            for name in ("cost", "alive", "failed_rule", "targets", "states", "hand_contact",
                                         "step_cost", "counters")})
+
+
+def ranked_deaths(deaths: dict[str, int]) -> dict[str, int]:
+    """Candidates killed per S.6 rule (and ``nonfinite``), the most frequent rule first."""
+    return dict(sorted(deaths.items(), key=lambda kv: -kv[1]))
+
+
+def deaths_text(deaths: dict[str, int]) -> str:
+    """``object 3072, joints 12`` (most first), or ``none simulated``."""
+    return ", ".join(f"{rule} {n}" for rule, n in ranked_deaths(deaths).items()) or "none simulated"
 
 
 def reads_before(frame: int, changed: int, direction: int, horizon: int) -> bool:

@@ -27,7 +27,7 @@ import torch
 from repho.assets.scene import Scene, build_scene
 from repho.control.candidates import make_simulator
 from repho.control.result import TrackResult
-from repho.control.search import END, Progress, SamplingTracker, SearchState, new_search, result_of
+from repho.control.search import END, Progress, SamplingTracker, SearchState, new_search, ranked_deaths, result_of
 from repho.control.start_state import valid_start_state
 from repho.control.state_io import load_search_state, save_search_state
 from repho.data.sequence import HOISequence
@@ -258,8 +258,7 @@ def last_failed_window(result: TrackResult) -> dict | None:
     frequent first."""
     if result.stall_frame < 0:
         return None
-    ranked = sorted(result.stall_deaths.items(), key=lambda kv: -kv[1])
-    return {"after_frame": result.stall_frame, "candidates_failed_by": dict(ranked)}
+    return {"after_frame": result.stall_frame, "candidates_failed_by": ranked_deaths(result.stall_deaths)}
 
 
 def last_frame_errors(problem: TrackProblem, result: TrackResult, term: TerminationConfig) -> dict:

@@ -38,8 +38,8 @@ import torch
 
 from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
-from repho.control.search import (BUDGET, END, FRAME_LIMIT, Progress, SamplingTracker, SearchState, new_search,
-                                  result_of, rewind)
+from repho.control.search import (BUDGET, END, FRAME_LIMIT, Progress, SamplingTracker, SearchState, deaths_text,
+                                  new_search, result_of, rewind)
 from repho.control.state_io import search_state_arrays, search_state_from_arrays
 from repho.errors import input_error
 from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
@@ -336,9 +336,7 @@ class SearchTracker:
 
 def stall_note(search: SearchState) -> str:
     """``last window with no survivor after frame F (object 3072, joints 12)``."""
-    ranked = sorted(search.stall_deaths.items(), key=lambda kv: -kv[1])
-    rules = ", ".join(f"{rule} {n}" for rule, n in ranked) or "none simulated"
-    return f"last window with no survivor after frame {search.stall_frame} ({rules})"
+    return f"last window with no survivor after frame {search.stall_frame} ({deaths_text(search.stall_deaths)})"
 
 
 def cache_arrays(cache: RolloutCache) -> dict[str, np.ndarray]:
