@@ -101,3 +101,30 @@ def test_contact_point_term_is_eq10_on_the_labelled_hand_only():
     terms = _terms(sim, ref, paired=paired, points=points)
     assert torch.allclose(terms["contact_point"], torch.full((3,), 0.01 / 2), atol=1e-6)  # mean over the 2 left pairs
     assert torch.equal(_terms(sim, ref, paired=paired)["contact_point"], torch.zeros(3))  # no table: no cost
+
+
+def test_a_rule_margin_is_zero_until_its_onset_then_grows_quadratically():
+    d = torch.tensor([0.0, 0.3, 0.4, 0.5])
+    assert torch.allclose(C.rule_margin(d, 0.5, 0.6), torch.tensor([0.0, 0.0, 0.01, 0.04]))
+
+
+def test_the_margin_cost_weighs_each_rule_against_its_own_threshold():
+    from repho.task.config import TerminationConfig
+
+    term = TerminationConfig(joints_threshold=0.5, object_points_threshold=1.0)
+    cfg = CostConfig(joints_margin=100.0, object_margin=10.0, margin_onset=0.5)
+    joints, obj = torch.tensor([0.45, 0.1]), torch.tensor([0.2, 0.8])
+    # joints: 100 x (0.45 - 0.25)^2 = 4 on the first; object: 10 x (0.8 - 0.5)^2 = 0.9 on the second
+    assert torch.allclose(C.margin_cost(joints, obj, term, cfg), torch.tensor([4.0, 0.9]))
+    assert torch.equal(C.margin_cost(joints, obj, term, CostConfig()), torch.zeros(2))
+
+
+def test_a_negative_weight_or_an_onset_past_the_rule_is_refused():
+    import pytest
+
+    from repho.errors import RephoError
+
+    with pytest.raises(RephoError, match="cost.joints_margin"):
+        CostConfig(joints_margin=-1.0)
+    with pytest.raises(RephoError, match="margin_onset"):
+        CostConfig(margin_onset=1.0)

@@ -185,3 +185,24 @@ def test_a_window_no_candidate_survives_is_recorded_with_the_rules_that_stopped_
     assert (again.stall_frame, again.stall_deaths) == (state.stall_frame, state.stall_deaths)
     rewind(state, 0, 3)
     assert state.stall_frame == -1 and state.stall_deaths == {}
+
+
+def test_the_s6_margins_add_to_every_candidates_cost():
+    """With the joints margin on from 0 m, each step of a candidate costs more by w x its mean
+    joint distance squared: the same batch, the same states, a higher cost everywhere."""
+    cfg, _, scene, ref = _problem()
+    costs = []
+    for margin in (0.0, 100.0):
+        tc = SMALL.replace(cost=dataclasses.replace(SMALL.cost, joints_margin=margin, margin_onset=0.0))
+        backend = make_backend(scene, tc.samples, SimConfig())
+        try:
+            sim = make_simulator(backend, scene, ref, cfg.task, tc, cfg.sim.substeps)
+            starts = np.repeat(ref.kinematic_states(np.array([0]), 1), 4, axis=0)
+            offsets = np.random.default_rng(0).normal(0.0, 0.1, (4, 4, 153))
+            out = sim.run(starts, np.zeros((4, 2), int), 0, 1, offsets, window=2)
+        finally:
+            backend.close()
+        costs.append(out)
+    off, on = costs
+    np.testing.assert_array_equal(off.states, on.states)
+    assert off.alive.all() and (on.step_cost > off.step_cost).all() and (on.cost > off.cost).all()

@@ -79,6 +79,17 @@ class CostConfig:
     surface, mean (m^2): keeps the hands on the object where the reference holds it."""
     acceleration: float = 1e-5
     """Eq. 12 (E_h^e): summed absolute hinge accelerations (rad/s^2): smoothness."""
+    joints_margin: float = 0.0
+    """S.6 (iv)'s margin: per m^2 of the joints' mean world distance from the reference beyond
+    ``margin_onset`` x the rule's threshold (:func:`repho.control.cost.rule_margin`), so a
+    candidate drifting towards the rule costs more before the rule drops it; 0 turns it off. Off by
+    default: with both margins at 1000 the five noisy benchmark inputs reached 455 frames against
+    465 (better on one clip, worse on four; seed 0, 7 minutes; docs/tracking.md "Margins to the S.6
+    rules in the cost, tried")."""
+    object_margin: float = 0.0
+    """S.6 (i)'s margin: the same for the object points' mean distance; 0 turns it off."""
+    margin_onset: float = 0.6
+    """Where the margins start, as a fraction of the S.6 thresholds (0.6 x 0.5 m = 0.3 m)."""
     offset: float = 0.1
     """Mean squared PD-target offset (rad^2): prefer the reference's own targets when equal."""
     lookahead_weight: float = 1.0
@@ -86,6 +97,14 @@ class CostConfig:
     lookahead_failure: float = 100.0
     """Added once when an S.6 rule fires in the look-ahead (a failure inside the window drops the
     candidate)."""
+
+    def __post_init__(self) -> None:
+        negative = [f.name for f in dataclasses.fields(self) if getattr(self, f.name) < 0]
+        if negative:
+            raise RephoError(f"control config: cost.{negative[0]}: must be >= 0")
+        if self.margin_onset >= 1:
+            raise RephoError(f"control config: cost.margin_onset: {self.margin_onset} must be < 1 (a fraction of "
+                             "the S.6 threshold)")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ frame, root position / orientation / velocity, hands and feet, and the horizonta
 Every term is zero when the simulated state equals the reference (tested), so a candidate's cost
 measures only how far it is from the reference; the exception is Eq. 10's contact-point term, which
 measures the hands against the object points of earlier physical contacts (the recovery's contact
-table, docs/recovery.md) and is zero where the table has none (always, in ``repho track``).
+table, docs/recovery.md) and is zero where the table has none (always, in ``repho track``). The
+S.6 margins (:func:`margin_cost`) are zero until a candidate is well on its way to a rule.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import torch
 from repho.control.config import CostConfig
 from repho.data.skeleton import JOINT_NAMES
 from repho.task import rewards as R
+from repho.task.config import TerminationConfig
 from repho.task.observations import PhysState, RefFrames
 from repho.task.reference import HAND_JOINTS
 from repho.task.torch_rotations import quat_angle
@@ -95,6 +97,20 @@ def state_terms(
 def weighted_sum(terms: dict[str, torch.Tensor], cfg: CostConfig) -> torch.Tensor:
     """(E,) sum over :data:`TERMS` of weight x term."""
     return sum(getattr(cfg, name) * terms[name] for name in TERMS)
+
+
+def rule_margin(distance: torch.Tensor, threshold: float, onset: float) -> torch.Tensor:
+    """(E,) mean distance that an S.6 rule compares with ``threshold`` (:func:`repho.task.terminations.mean_distance`)
+    -> (E,) squared excess over ``onset`` x ``threshold``: 0 up to there, growing towards the rule."""
+    return torch.clamp(distance - onset * threshold, min=0.0) ** 2
+
+
+def margin_cost(joints_distance: torch.Tensor, object_distance: torch.Tensor, termination: TerminationConfig,
+                cfg: CostConfig) -> torch.Tensor:
+    """(E,) x2 mean distances of S.6 (iv) (joints) and (i) (object points) -> (E,) weighted margins:
+    the candidates nearer a rule cost more before the rule drops them (``CostConfig.joints_margin``)."""
+    return (cfg.joints_margin * rule_margin(joints_distance, termination.joints_threshold, cfg.margin_onset)
+            + cfg.object_margin * rule_margin(object_distance, termination.object_points_threshold, cfg.margin_onset))
 
 
 def offset_cost(offsets: torch.Tensor, cfg: CostConfig) -> torch.Tensor:
