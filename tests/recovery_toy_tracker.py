@@ -29,7 +29,7 @@ class ToyTracker:
         self.calls: list[tuple[int, int]] = []
         self.replaced: dict[int, set[int]] = {1: set(), -1: set()}
 
-    def rollout(self, frame, state, direction, max_steps, budget_s=None) -> InferenceRollout:
+    def rollout(self, frame, state, direction, max_steps, budget_s=None, until_stuck=False) -> InferenceRollout:
         self.calls.append((int(frame), int(direction)))
         end = self.num_frames - 1 if direction == 1 else 0
         frames = [int(frame)]

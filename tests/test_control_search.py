@@ -13,8 +13,8 @@ from repho.assets.scene import build_scene
 from repho.control.candidates import BatchOutcome, make_simulator
 from repho.control.config import TrackerConfig
 from repho.control.result import replay_controls
-from repho.control.search import (END, START, Boundary, Node, SamplingTracker, _merge, farthest_node, new_search,
-                                  result_of, rewind)
+from repho.control.search import (END, START, YIELDED, Boundary, Node, SamplingTracker, _merge, farthest_node,
+                                  new_search, result_of, rewind)
 from repho.control.state_io import load_search_state, save_search_state, search_state_arrays, search_state_from_arrays
 from repho.data.example import generate_example
 from repho.presets import resolve
@@ -206,3 +206,29 @@ def test_the_s6_margins_add_to_every_candidates_cost():
     off, on = costs
     np.testing.assert_array_equal(off.states, on.states)
     assert off.alive.all() and (on.step_cost > off.step_cost).all() and (on.cost > off.cost).all()
+
+
+def test_a_search_stopped_at_each_backtrack_goes_on_to_the_uninterrupted_result():
+    """``stop_at_backtrack`` stops right after each backtrack (YIELDED); run again from there each
+    time, the search ends exactly where the uninterrupted one does."""
+    cfg, _, _, _ = _problem()
+    term = dataclasses.replace(cfg.task.termination, joints_threshold=0.04)  # 2 backtracks, then it gives up
+    task = dataclasses.replace(cfg.task, termination=term)
+    tracker, backend = _tracker(SMALL.replace(max_backtracks=2), task=task)
+    try:
+        whole = result_of(tracker.run(_start()))
+        state, yields = _start(), 0
+        while True:
+            state = tracker.run(state, stop_at_backtrack=True)
+            if state.stopped != YIELDED:
+                break
+            yields += 1
+            assert state.backtracks == yields
+            state.stopped = ""
+        pieces = result_of(state)
+    finally:
+        backend.close()
+    assert yields == whole.backtracks == 2
+    np.testing.assert_array_equal(pieces.states, whole.states)
+    np.testing.assert_array_equal(pieces.targets, whole.targets)
+    assert pieces.stopped == whole.stopped

@@ -153,3 +153,41 @@ def test_a_search_its_time_share_stopped_is_logged_with_where_it_was_stuck():
     note = "last window with no survivor after frame 6 (object 9)"
     stuck = dataclasses.replace(run, stuck=note)
     assert rec._ending(stuck) == f"stopped: time share or max_rollout_frames; {note}"
+
+
+CUT = 20
+"""Frames a time share lets the share-honouring toy search go."""
+
+
+class ShareToy(ToyTracker):
+    """Stops unterminated after :data:`CUT` frames when given a budget, as a time share would; with
+    ``until_stuck`` it goes on (this toy is stuck only where it gives up, at a noisy frame)."""
+
+    def rollout(self, frame, state, direction, max_steps, budget_s=None, until_stuck=False):
+        if budget_s is not None and not until_stuck:
+            max_steps = min(max_steps, CUT)
+        return super().rollout(frame, state, direction, max_steps, budget_s, until_stuck)
+
+
+def test_a_forward_search_its_share_stops_on_its_way_goes_on_until_it_is_stuck():
+    """forward_first: the share stops the forward search at frame 20, not stuck, so it goes on
+    with the epoch's time, reaches the last frame and the run is whole (no backward search);
+    with equal shares it stays at 20 and the backward search gets the other half."""
+    tracker = ShareToy(T)
+    rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(), SearchRecoveryConfig(), seed=0,
+                         passes=lambda run: True)
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert report.whole and tracker.calls == [(0, 1), (0, 1)]
+    tracker = ShareToy(T)
+    rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(),
+                         SearchRecoveryConfig(forward_first=False), seed=0, passes=lambda run: True)
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert not report.whole and tracker.calls[:2] == [(0, 1), (T - 1, -1)]
+    assert report.events[0] == f"forward: 0 -> {CUT} (stopped: time share or max_rollout_frames)"
+
+
+def test_a_forward_search_that_gives_up_is_not_continued():
+    tracker = ShareToy(T, noisy_forward=(CUT - 5,))
+    rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(), SearchRecoveryConfig(), seed=0)
+    rec.run_epoch(time.monotonic() + 60)
+    assert tracker.calls[:2] == [(0, 1), (T - 1, -1)]

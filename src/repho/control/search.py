@@ -128,6 +128,9 @@ BUDGET = "budget"
 """``SearchState.stopped`` when the time budget ran out first."""
 FRAME_LIMIT = "max_frames"
 """``SearchState.stopped`` when the frames asked for (``max_frames``) were tracked."""
+YIELDED = "yielded"
+"""``SearchState.stopped`` when the search stopped at a backtrack because it was asked to
+(``stop_at_backtrack``): it goes on from there when run again, like after :data:`BUDGET`."""
 
 
 @dataclass(frozen=True)
@@ -192,12 +195,14 @@ class SamplingTracker:
     # ------------------------------------------------------------------------------ driving
     def run(self, state: SearchState, budget_s: float | None = None, max_frames: int | None = None,
             on_window: Callable[[SearchState], None] | None = None,
-            on_progress: Callable[[Progress], None] | None = None) -> SearchState:
+            on_progress: Callable[[Progress], None] | None = None, stop_at_backtrack: bool = False) -> SearchState:
         """Search until the end frame, a failure, or the budget (seconds of this call; frames
-        tracked in all). ``on_window`` is called at each new boundary (checkpointing)."""
+        tracked in all). ``on_window`` is called at each new boundary (checkpointing).
+        ``stop_at_backtrack``: also stop (:data:`YIELDED`) right after this call's first backtrack."""
         started = time.perf_counter()
         base_seconds = state.seconds
         steps_before = state.control_steps
+        backtracks_before = state.backtracks
         total = abs(state.end_frame - state.start_frame)
         while not state.stopped:
             done = abs(state.frame - state.start_frame)
@@ -212,6 +217,8 @@ class SamplingTracker:
                 state.stopped = BUDGET
                 break
             self.window(state)
+            if stop_at_backtrack and not state.stopped and state.backtracks > backtracks_before:
+                state.stopped = YIELDED
             state.seconds = base_seconds + (time.perf_counter() - started)
             if on_window is not None:
                 on_window(state)

@@ -153,6 +153,14 @@ class SearchRecoveryConfig:
     cache), and further epochs could not add a frame to it. False: run the epochs the budget
     allows anyway (the Alg. 3 updates may then replace targets that search tracked, and the
     result pass searches those frames again)."""
+    forward_first: bool = True
+    """Within an epoch, a forward search its equal time share stops on its way (not stuck, not at
+    the end) goes on with the rest of the epoch's time until its next backtrack, and the
+    backward direction gets what is left. The backward states help where the forward search is
+    stuck; where it is not, the time is better spent going on (on the ``medium`` noisy large box
+    of noise seed 1 the forward search alone tracked all 128 frames in 7 minutes, while the equal
+    shares left the recovery's forward search at frame 66 with the backward one at 61;
+    docs/recovery.md "The forward search first"). False: equal shares."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the

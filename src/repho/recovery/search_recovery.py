@@ -13,7 +13,8 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
   ``track_period`` epochs the tracking-target update (lines 54-73): a rollout of each direction
   from its best stored state (both before any write), whose states replace B_track where the
   stricter conditions hold; the new targets go into the reference the searches read; within an
-  epoch each direction gets an equal share of the time left; a forward search from frame 0 that
+  epoch each direction gets an equal share of the time left, except that a forward search the
+  share stops on its way goes on until it is stuck (``forward_first``); a forward search from frame 0 that
   reaches the last frame and passes S.6 against the input ends the epoch and the run
   (``stop_when_whole``);
 - **result**: the forward rollout from frame 0 with restarts from buffer states, S.6 checked
@@ -131,6 +132,10 @@ class SearchRecovery:
                     break
                 frame = int(starts.frames[k])
                 run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(), left)
+                if d == FORWARD and self.schedule.forward_first and self._on_its_way(run):
+                    # cut by its share on its way: on with the epoch's time until it is stuck
+                    run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(),
+                                               max(deadline - time.monotonic(), 0.0), until_stuck=True)
                 stats = intra_update(bufs, run.rollout, self.cfg, sampler.adaptive, self.epoch, self.kin[d])
                 tally[f"{name}/rollouts"] += 1
                 tally[f"{name}/frames"] += run.rollout.steps
@@ -177,6 +182,12 @@ class SearchRecovery:
             return Starts(frames=frames, slots=np.array([-1]), states=states, cps=cps)
         return Starts(frames=np.concatenate([frames, rest.frames]), slots=np.concatenate([[-1], rest.slots]),
                       states=np.concatenate([states, rest.states]), cps=np.concatenate([cps, rest.cps]))
+
+    def _on_its_way(self, run: InferenceRollout) -> bool:
+        """A forward rollout its time share stopped: not terminated, short of the last frame and
+        of the frame cap (where it is in a hard place, its next backtrack comes soon)."""
+        return (not run.terminated and run.rollout.t_end != self.num_frames - 1
+                and run.rollout.steps < self._max_steps())
 
     def _whole(self, frame: int, run: InferenceRollout) -> bool:
         """A forward rollout from frame 0 that reached the last frame and passes (``passes``)."""

@@ -38,8 +38,8 @@ import torch
 
 from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
-from repho.control.search import (BUDGET, END, FRAME_LIMIT, Progress, SamplingTracker, SearchState, deaths_text,
-                                  new_search, result_of, rewind)
+from repho.control.search import (BUDGET, END, FRAME_LIMIT, YIELDED, Progress, SamplingTracker, SearchState,
+                                  deaths_text, new_search, result_of, rewind)
 from repho.control.state_io import search_state_arrays, search_state_from_arrays
 from repho.errors import input_error
 from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
@@ -151,8 +151,10 @@ class SearchTracker:
 
     # ---------------------------------------------------------------------------- Tracker
     def rollout(self, frame: int, state: np.ndarray, direction: int, max_steps: int,
-                budget_s: float | None = None) -> InferenceRollout:
-        """One search from ``state`` at ``frame`` (module doc), from the cache when it holds it."""
+                budget_s: float | None = None, until_stuck: bool = False) -> InferenceRollout:
+        """One search from ``state`` at ``frame`` (module doc), from the cache when it holds it;
+        ``until_stuck``: it also stops at its next backtrack (and goes on from there when asked
+        again)."""
         start = self.start_fix(np.asarray(state, dtype=np.float64))
         end = self.num_frames - 1 if direction == 1 else 0
         max_steps = int(min(max_steps, abs(end - frame)))
@@ -176,19 +178,19 @@ class SearchTracker:
         search = entry.search
         before = (len(result_of(search).frames), search.control_steps, search.seconds)
         if max_steps > 0:
-            self.search.run(search, budget_s=budget_s, on_progress=self.on_progress)
+            self.search.run(search, budget_s=budget_s, on_progress=self.on_progress, stop_at_backtrack=until_stuck)
         res = result_of(search)
         self.stats.rollouts += 1
         self.stats.frames += max(len(res.frames) - before[0], 0)
         self.stats.control_steps += search.control_steps - before[1]
         self.stats.seconds += search.seconds - before[2]
-        gave_up = search.stopped not in ("", END, BUDGET, FRAME_LIMIT)
+        gave_up = search.stopped not in ("", END, BUDGET, FRAME_LIMIT, YIELDED)
         run = self._measured(res.frames, res.states, res.hand_contact, res.step_cost, direction, gave_up,
                              search.failed_by)
         if not gave_up and search.stopped != END and search.stall_frame >= 0:
             run = dataclasses.replace(run, stuck=stall_note(search))
         entry.version = self.version[direction]
-        entry.run = None if search.stopped in (BUDGET, FRAME_LIMIT) else run
+        entry.run = None if search.stopped in (BUDGET, FRAME_LIMIT, YIELDED) else run
         return run
 
     def _unchanged(self, entry: CachedSearch, direction: int) -> bool:

@@ -36,11 +36,12 @@ class Tracker(Protocol):
     """T, frames of the sequence."""
 
     def rollout(self, frame: int, state: np.ndarray, direction: int, max_steps: int,
-                budget_s: float | None = None) -> InferenceRollout:
+                budget_s: float | None = None, until_stuck: bool = False) -> InferenceRollout:
         """Start from ``state (D,)`` at reference ``frame`` and track direction ``direction``'s
         target for at most ``max_steps`` steps (and about ``budget_s`` seconds when given); stop
         at the first S.6 failure against the tracking target, the physics failing, or the
-        direction's last frame. Row 0 of the result is the start state. A stop by a rule sets
+        direction's last frame. ``until_stuck``: a tracker that can be stuck and go on (a search
+        that backtracks) also stops, unterminated, where it is first stuck in this call. Row 0 of the result is the start state. A stop by a rule sets
         ``terminated`` and ``causes``; its last row is where it stopped: for a policy the step on
         which the rule fired, for a search the last frame a candidate reached alive (failed
         candidates are never kept)."""
@@ -86,8 +87,9 @@ class PolicyTracker:
         self.envs, self.agents, self.num_frames = envs, agents, int(num_frames)
 
     def rollout(self, frame: int, state: np.ndarray, direction: int, max_steps: int,
-                budget_s: float | None = None) -> InferenceRollout:
-        """Deterministic policy rollout (``budget_s`` is not used: a policy rollout is fast)."""
+                budget_s: float | None = None, until_stuck: bool = False) -> InferenceRollout:
+        """Deterministic policy rollout (``budget_s`` is not used: a policy rollout is fast;
+        ``until_stuck`` neither: a policy is never stuck, it fails)."""
         return infer(self.envs[direction], self.agents[direction], frame, state, direction, max_steps)
 
     def set_tracking_target(self, direction: int, frames: np.ndarray, states: np.ndarray,
