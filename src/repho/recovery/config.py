@@ -159,8 +159,10 @@ class SearchRecoveryConfig:
     backward direction gets what is left. The backward states help where the forward search is
     stuck; where it is not, the time is better spent going on (on the ``medium`` noisy large box
     of noise seed 1 the forward search alone tracked all 128 frames in 7 minutes, while the equal
-    shares left the recovery's forward search at frame 66 with the backward one at 61;
-    docs/recovery.md "The forward search first"). False: equal shares."""
+    shares left the recovery's forward search at frame 66 with the backward one at 61; with it the
+    recovery is whole there, and over that noise draw's five clips level with its baseline, SR-F
+    52.4 against 52.8, where with equal shares it had 44.2; docs/recovery.md "The forward search
+    first"). False: equal shares."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the
