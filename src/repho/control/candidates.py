@@ -173,10 +173,10 @@ class CandidateSimulator:
             rf = ref.frames(f, dirs)
             hand_contact = sim.hand_force > self.task.contact_force_threshold
             counter = T.contact_loss_update(counter, rf.contact, hand_contact)
-            sim_points = ref.world_points(phys.object_pos, phys.object_rot, term.num_object_points)
-            ref_points = ref.reference_points(f, dirs, term.num_object_points)
-            rules = T.step_failures(phys.body_pos, rf.body_pos, sim_points, ref_points, counter,
-                                    phys.body_pos[:, 0, 2], term)
+            joints_d = T.mean_distance(phys.body_pos, rf.body_pos)
+            object_d = T.mean_distance(ref.world_points(phys.object_pos, phys.object_rot, term.num_object_points),
+                                       ref.reference_points(f, dirs, term.num_object_points))
+            rules = T.failures_from_distances(joints_d, object_d, counter, phys.body_pos[:, 0, 2], term)
             rules["nonfinite"] = T.physics_failed(sim.finite, phys.body_linvel, phys.body_angvel, term.max_body_speed)
             failed = torch.stack(list(rules.values())).any(dim=0)
             hinge_vel = phys.hinge_vel.reshape(e, -1)
@@ -185,8 +185,7 @@ class CandidateSimulator:
                                   hand_contact, (hinge_vel - prev_hinge_vel) / self.dt, self.masses,
                                   ref.paired_points(cp, phys.object_pos, phys.object_rot), cp)
             step = (C.weighted_sum(terms, self.cost) + C.offset_cost(torch.as_tensor(offsets[pad, k]), self.cost)
-                    + C.margin_cost(T.mean_distance(phys.body_pos, rf.body_pos),
-                                    T.mean_distance(sim_points, ref_points), term, self.cost)).double()
+                    + C.margin_cost(joints_d, object_d, term, self.cost)).double()
             step = torch.nan_to_num(step, nan=1e9, posinf=1e9)
             prev_hinge_vel = hinge_vel
             if k < window:

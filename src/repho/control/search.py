@@ -131,6 +131,8 @@ FRAME_LIMIT = "max_frames"
 YIELDED = "yielded"
 """``SearchState.stopped`` when the search stopped at a backtrack because it was asked to
 (``stop_at_backtrack``): it goes on from there when run again, like after :data:`BUDGET`."""
+CONTINUABLE = (BUDGET, FRAME_LIMIT, YIELDED)
+"""Stop reasons after which running the search again goes on from where it stopped."""
 
 
 @dataclass(frozen=True)

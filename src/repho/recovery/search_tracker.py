@@ -38,8 +38,8 @@ import torch
 
 from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
-from repho.control.search import (BUDGET, END, FRAME_LIMIT, YIELDED, Progress, SamplingTracker, SearchState,
-                                  deaths_text, new_search, result_of, rewind)
+from repho.control.search import (CONTINUABLE, END, Progress, SamplingTracker, SearchState, deaths_text, new_search,
+                                  result_of, rewind)
 from repho.control.state_io import search_state_arrays, search_state_from_arrays
 from repho.errors import input_error
 from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
@@ -184,13 +184,13 @@ class SearchTracker:
         self.stats.frames += max(len(res.frames) - before[0], 0)
         self.stats.control_steps += search.control_steps - before[1]
         self.stats.seconds += search.seconds - before[2]
-        gave_up = search.stopped not in ("", END, BUDGET, FRAME_LIMIT, YIELDED)
+        gave_up = search.stopped not in ("", END, *CONTINUABLE)
         run = self._measured(res.frames, res.states, res.hand_contact, res.step_cost, direction, gave_up,
                              search.failed_by)
         if not gave_up and search.stopped != END and search.stall_frame >= 0:
             run = dataclasses.replace(run, stuck=stall_note(search))
         entry.version = self.version[direction]
-        entry.run = None if search.stopped in (BUDGET, FRAME_LIMIT, YIELDED) else run
+        entry.run = None if search.stopped in CONTINUABLE else run
         return run
 
     def _unchanged(self, entry: CachedSearch, direction: int) -> bool:

@@ -41,10 +41,10 @@ class Tracker(Protocol):
         target for at most ``max_steps`` steps (and about ``budget_s`` seconds when given); stop
         at the first S.6 failure against the tracking target, the physics failing, or the
         direction's last frame. ``until_stuck``: a tracker that can be stuck and go on (a search
-        that backtracks) also stops, unterminated, where it is first stuck in this call. Row 0 of the result is the start state. A stop by a rule sets
-        ``terminated`` and ``causes``; its last row is where it stopped: for a policy the step on
-        which the rule fired, for a search the last frame a candidate reached alive (failed
-        candidates are never kept)."""
+        that backtracks) also stops, unterminated, where it is first stuck in this call. Row 0 of
+        the result is the start state. A stop by a rule sets ``terminated`` and ``causes``; its
+        last row is where it stopped: for a policy the step on which the rule fired, for a search
+        the last frame a candidate reached alive (failed candidates are never kept)."""
         ...
 
     def set_tracking_target(self, direction: int, frames: np.ndarray, states: np.ndarray,

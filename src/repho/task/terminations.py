@@ -91,13 +91,32 @@ def step_failures(
 ) -> dict[str, torch.Tensor]:
     """All four S.6 rules for one step. Returns rule name -> (B,) bool (all False when disabled)."""
     if not cfg.enabled:
-        off = torch.zeros(root_height.shape[0], dtype=torch.bool, device=root_height.device)
-        return {rule: off for rule in RULES}
+        return _no_failures(root_height)
+    return failures_from_distances(mean_distance(sim_joints, ref_joints),
+                                   mean_distance(sim_object_points, ref_object_points), contact_counter, root_height, cfg)
+
+
+def _no_failures(like: torch.Tensor) -> dict[str, torch.Tensor]:
+    off = torch.zeros(like.shape[0], dtype=torch.bool, device=like.device)
+    return {rule: off for rule in RULES}
+
+
+def failures_from_distances(
+    joints_distance: torch.Tensor,
+    object_distance: torch.Tensor,
+    contact_counter: torch.Tensor,
+    root_height: torch.Tensor,
+    cfg: TerminationConfig,
+) -> dict[str, torch.Tensor]:
+    """:func:`step_failures` from the (B,) mean distances (:func:`mean_distance`) of the joints
+    (iv) and the object points (i), for a caller that needs those distances too."""
+    if not cfg.enabled:
+        return _no_failures(root_height)
     return {
-        "object": object_points_failed(sim_object_points, ref_object_points, cfg.object_points_threshold),
+        "object": object_distance > cfg.object_points_threshold,
         "contact": contact_lost(contact_counter, cfg.contact_loss_frames),
         "root_height": root_too_low(root_height, cfg.root_height_threshold),
-        "joints": joints_failed(sim_joints, ref_joints, cfg.joints_threshold),
+        "joints": joints_distance > cfg.joints_threshold,
     }
 
 
