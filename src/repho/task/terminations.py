@@ -93,7 +93,8 @@ def step_failures(
     if not cfg.enabled:
         return _no_failures(root_height)
     return failures_from_distances(mean_distance(sim_joints, ref_joints),
-                                   mean_distance(sim_object_points, ref_object_points), contact_counter, root_height, cfg)
+                                   mean_distance(sim_object_points, ref_object_points),
+                                   contact_counter, root_height, cfg)
 
 
 def _no_failures(like: torch.Tensor) -> dict[str, torch.Tensor]:
