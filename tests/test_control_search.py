@@ -116,9 +116,94 @@ def test_a_candidate_that_trips_an_s6_rule_is_never_kept():
     out = BatchOutcome(cost=np.array([0.0, 1.0, 2.0, 3.0]), alive=np.array([False, True, False, True]),
                        failed_rule=np.array(["joints", "", "object", ""], dtype=object),
                        targets=np.zeros((4, 1, 153)), states=np.zeros((4, 1, 5)), hand_contact=np.zeros((4, 1, 2), bool),
-                       step_cost=np.zeros((4, 1)), counters=np.zeros((4, 2), int))
+                       step_cost=np.zeros((4, 1)), counters=np.zeros((4, 2), int), root_cost=np.zeros(4))
     pool = _merge(None, out, np.arange(4), np.zeros((4, 2, 153)), keep=4)
     assert pool.size == 2 and list(pool.cost) == [1.0, 3.0]
+
+
+def _outcome(cost, root, alive=None):
+    n = len(cost)
+    alive = np.ones(n, bool) if alive is None else np.asarray(alive)
+    return BatchOutcome(cost=np.asarray(cost, float), alive=alive, failed_rule=np.where(alive, "", "joints").astype(object),
+                        targets=np.zeros((n, 1, 153)), states=np.arange(n, dtype=float)[:, None, None],
+                        hand_contact=np.zeros((n, 1, 2), bool), step_cost=np.zeros((n, 1)),
+                        counters=np.zeros((n, 2), int), root_cost=np.asarray(root, float))
+
+
+def test_anchored_elites_are_the_best_by_the_root_heavy_cost_among_the_rest():
+    # candidate:    0    1    2    3    4    5
+    cost = [1.0, 2.0, 3.0, 4.0, 5.0, 0.5]
+    root = [1.0, 1.0, 0.0, 0.5, 0.0, 9.0]
+    out = _outcome(cost, root, alive=[True, True, True, True, True, False])  # 5 is dead, cheapest by cost
+    pool = _merge(None, out, np.arange(6), np.zeros((6, 2, 153)), keep=4, anchored=2, extra_root=10.0)
+    # by cost: 0, 1; then among 2, 3, 4 by cost + 10 x root: 2 -> 3.0, 4 -> 5.0, 3 -> 9.0
+    assert pool.outcome.states[:, 0, 0].tolist() == [0.0, 1.0, 2.0, 4.0]
+    plain = _merge(None, out, np.arange(6), np.zeros((6, 2, 153)), keep=4)
+    assert plain.outcome.states[:, 0, 0].tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert _merge(None, out, np.arange(6), np.zeros((6, 2, 153)), keep=4, anchored=0,
+                  extra_root=10.0).outcome.states[:, 0, 0].tolist() == [0.0, 1.0, 2.0, 3.0]
+
+
+def test_merging_batch_by_batch_keeps_what_one_selection_over_all_would():
+    rng = np.random.default_rng(3)
+    cost, root = rng.uniform(0, 1, 60), rng.uniform(0, 0.1, 60)
+    alive = rng.uniform(size=60) > 0.2
+    whole = _outcome(cost, root, alive)
+    once = _merge(None, whole, np.arange(60), np.zeros((60, 2, 153)), keep=8, anchored=3, extra_root=7.0)
+    pool = None
+    for lo in range(0, 60, 12):
+        part = _outcome(cost[lo:lo + 12], root[lo:lo + 12], alive[lo:lo + 12])
+        part = dataclasses.replace(part, states=whole.states[lo:lo + 12])
+        pool = _merge(pool, part, np.arange(lo, lo + 12), np.zeros((12, 2, 153)), keep=8, anchored=3, extra_root=7.0)
+    np.testing.assert_array_equal(pool.outcome.states, once.outcome.states)
+    np.testing.assert_array_equal(pool.elite, once.elite)
+
+
+def test_root_cost_is_what_a_higher_root_weight_adds():
+    """The batched simulator's ``root_cost``: raising ``cost.root_position`` by w raises every
+    candidate's cost by w x root_cost (same states), the relation the anchored elites stand on."""
+    cfg, _, scene, ref = _problem()
+    outs = []
+    for weight in (SMALL.cost.root_position, SMALL.cost.root_position + 300.0):
+        tc = SMALL.replace(cost=dataclasses.replace(SMALL.cost, root_position=weight))
+        backend = make_backend(scene, tc.samples, SimConfig())
+        try:
+            sim = make_simulator(backend, scene, ref, cfg.task, tc, cfg.sim.substeps)
+            starts = np.repeat(ref.kinematic_states(np.array([0]), 1), 4, axis=0)
+            offsets = np.random.default_rng(1).normal(0.0, 0.15, (4, 5, 153))
+            outs.append(sim.run(starts, np.zeros((4, 2), int), 0, 1, offsets, window=2))
+        finally:
+            backend.close()
+    low, high = outs
+    np.testing.assert_array_equal(low.states, high.states)
+    np.testing.assert_array_equal(low.root_cost, high.root_cost)
+    assert (low.root_cost > 0).all()
+    np.testing.assert_allclose(high.cost, low.cost + 300.0 * low.root_cost, rtol=1e-5)
+
+
+def test_a_search_with_anchored_elites_tracks_and_replays_exactly():
+    """The result may be the plain search's (it follows the best elite by the cost itself), but the
+    elites kept are not, and what is chosen replays exactly."""
+    tracker, backend = _tracker(SMALL.replace(anchored_elites=2, anchored_root_position=1e6))
+    plain_tracker, plain_backend = _tracker()
+    try:
+        state = tracker.run(_start())
+        plain = plain_tracker.run(_start(), max_frames=3)
+    finally:
+        backend.close()
+        plain_backend.close()
+    r = result_of(state)
+    assert r.finished
+    first = [node.states[-1] for node in state.nodes if node.frame == 3]
+    plain_first = [node.states[-1] for node in plain.nodes]
+    assert len(first) == len(plain_first) == SMALL.elites
+    assert any(not any(np.array_equal(a, b) for b in plain_first) for a in first)
+    _, _, scene, _ = _problem()
+    backend = make_backend(scene, 1, SimConfig())
+    try:
+        np.testing.assert_array_equal(replay_controls(backend, r.states[0], r.targets), r.states)
+    finally:
+        backend.close()
 
 
 def test_tight_s6_rules_hold_on_every_chosen_state():
@@ -232,3 +317,15 @@ def test_a_search_stopped_at_each_backtrack_goes_on_to_the_uninterrupted_result(
     np.testing.assert_array_equal(pieces.states, whole.states)
     np.testing.assert_array_equal(pieces.targets, whole.targets)
     assert pieces.stopped == whole.stopped
+
+
+def test_anchored_elites_need_an_elite_that_follows_the_cost_itself():
+    from repho.errors import RephoError
+
+    with pytest.raises(RephoError, match="anchored_elites"):
+        TrackerConfig(elites=4, anchored_elites=4)
+    with pytest.raises(RephoError, match="anchored_elites"):
+        TrackerConfig(anchored_elites=-1)
+    with pytest.raises(RephoError, match="anchored_root_position"):
+        TrackerConfig(anchored_root_position=-1.0)
+    assert TrackerConfig(elites=4, anchored_elites=3).anchored_elites == 3

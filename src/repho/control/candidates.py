@@ -50,6 +50,10 @@ class BatchOutcome:
     """(n, W) float64 cost of each window step."""
     counters: np.ndarray
     """(n, 2) int S.6 (ii) contact-loss counters after the window."""
+    root_cost: np.ndarray
+    """(n,) float64 the unweighted root-position term summed over the steps ``cost`` counts (the
+    look-ahead's x ``lookahead_weight``): ``cost + w * root_cost`` is the cost with the root-position
+    weight raised by w (the search's anchored elites, ``TrackerConfig.anchored_elites``)."""
 
 
 class CandidateSimulator:
@@ -152,6 +156,7 @@ class CandidateSimulator:
         counter = torch.as_tensor(np.asarray(counters)[pad], dtype=torch.long)
         prev_hinge_vel = self.backend.frame().hinge_vel.reshape(e, -1).clone()
         total = torch.zeros(e, dtype=torch.float64)
+        root_total = torch.zeros(e, dtype=torch.float64)
         alive = torch.ones(e, dtype=torch.bool)          # alive inside the window
         counting = torch.ones(e, dtype=torch.bool)       # still accumulating cost
         rule_hit = np.full(e, "", dtype=object)
@@ -187,6 +192,7 @@ class CandidateSimulator:
             step = (C.weighted_sum(terms, self.cost) + C.offset_cost(torch.as_tensor(offsets[pad, k]), self.cost)
                     + C.margin_cost(joints_d, object_d, term, self.cost)).double()
             step = torch.nan_to_num(step, nan=1e9, posinf=1e9)
+            root = torch.nan_to_num(terms["root_position"].double(), nan=1e9, posinf=1e9)
             prev_hinge_vel = hinge_vel
             if k < window:
                 newly = failed & alive
@@ -194,6 +200,7 @@ class CandidateSimulator:
                     rule_hit[(newly & hit).numpy() & (rule_hit == "")] = name
                 alive &= ~failed
                 total += torch.where(alive, step, torch.zeros_like(step))
+                root_total += torch.where(alive, root, torch.zeros_like(root))
                 targets_out[:, k] = targets[:n]
                 states_out[:, k] = self.backend.get_state(ids[:n])
                 contact_out[:, k] = hand_contact[:n].numpy()
@@ -204,6 +211,7 @@ class CandidateSimulator:
             else:
                 fail_now = failed & counting
                 total += torch.where(counting & ~failed, self.cost.lookahead_weight * step, torch.zeros_like(step))
+                root_total += torch.where(counting & ~failed, self.cost.lookahead_weight * root, torch.zeros_like(root))
                 total += fail_now.double() * self.cost.lookahead_failure
                 counting &= ~failed
         self.control_steps += e * horizon
@@ -211,7 +219,7 @@ class CandidateSimulator:
         return BatchOutcome(
             cost=total[:n].numpy().copy(), alive=alive[:n].numpy().copy(), failed_rule=rule_hit[:n].copy(),
             targets=targets_out, states=states_out, hand_contact=contact_out, step_cost=step_cost,
-            counters=counters_out,
+            counters=counters_out, root_cost=root_total[:n].numpy().copy(),
         )
 
 

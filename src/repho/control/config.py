@@ -136,6 +136,19 @@ class TrackerConfig:
     """Offset standard deviation of each retry relative to the one before."""
     retry_sample_scale: int = 2
     """Batches of ``samples`` per retry round relative to the one before (2: double)."""
+    anchored_elites: int = 0
+    """Of the K elites kept at each window boundary, how many are chosen by an anchored cost, the
+    cost with the root-position weight raised to ``anchored_root_position``: the best survivors by
+    it among those the cost itself did not keep (the other K - this are the best by the cost, as
+    with 0). Two lineages live side by side, one that follows the whole target and one that holds
+    the root to it, and a window fails only when both die. 0 turns it off. Off by default: with 8 of
+    16 the five noisy benchmark inputs reached 395 frames against 465 with 0 (worse on four of them;
+    seed 0, 7 minutes; docs/tracking.md "Elites that hold the root, tried")."""
+    anchored_root_position: float = 200.0
+    """Root-position weight (per m^2) of the anchored cost (:attr:`anchored_elites`); the default
+    cost's is ``cost.root_position``. 200 (four times the default) took the noisy table and
+    plastic box 000 to their end where 50 stopped them, and stopped the noisy large box where 50
+    did not (docs/tracking.md "A heavier root cost, tried")."""
     max_backtracks: int = 20
     """Windows the search may step back over the whole clip (the n-th failure at a frame steps n
     windows back, then searches them again wider)."""
@@ -207,6 +220,11 @@ class TrackerConfig:
             raise RephoError(f"control config: elites: {self.elites} > samples {self.samples}")
         if self.lookahead < 0 or self.retries < 0 or self.max_backtracks < 0:
             raise RephoError("control config: lookahead, retries and max_backtracks must be >= 0")
+        if not 0 <= self.anchored_elites < self.elites:
+            raise RephoError(f"control config: anchored_elites: {self.anchored_elites} must be >= 0 and below "
+                             f"elites ({self.elites}): at least one elite follows the cost itself")
+        if self.anchored_root_position < 0:
+            raise RephoError(f"control config: anchored_root_position: {self.anchored_root_position} < 0")
         if self.grip_force < 0:
             raise RephoError(f"control config: grip_force: {self.grip_force} < 0")
         if self.reach_closed_loop and not self.reach_surface:

@@ -7,7 +7,8 @@ frame. For the window it simulates candidates that start from the elites round-r
 object, :mod:`repho.control.hand_space`): round 1 around each elite's own plan carried over from
 the last window, later rounds around the best candidates so far with smaller offsets
 (cross-entropy method). The K best survivors, over all rounds, become the next boundary's
-elites. When no candidate survives a window, it retries with wider offsets and more samples;
+elites (with :attr:`TrackerConfig.anchored_elites`, some of them the best by a cost that holds the
+root harder, :func:`_merge`). When no candidate survives a window, it retries with wider offsets and more samples;
 when that fails too, it backtracks and searches the earlier windows again, wider and with fresh
 samples: one window back after the first failure at a frame, n windows after the n-th, up to
 :attr:`TrackerConfig.max_backtracks` windows over the clip; then it gives up and says where and why.
@@ -329,7 +330,8 @@ class SamplingTracker:
                                    None if reach is None else reach[elite])
                 for rule in out.failed_rule[~out.alive]:
                     deaths[rule] = deaths.get(rule, 0) + 1
-                pool = _merge(pool, out, elite, knots, cfg.elites)
+                pool = _merge(pool, out, elite, knots, cfg.elites, cfg.anchored_elites,
+                              cfg.anchored_root_position - cfg.cost.root_position)
         state.control_steps += self.sim.control_steps - steps_before
         state.physics_steps += self.sim.physics_steps - physics_before
         return pool if pool is not None and pool.size > 0 else None
@@ -348,14 +350,25 @@ class SamplingTracker:
         state.stack.append(Boundary(boundary.frame + state.direction * out.targets.shape[1], ids))
 
 
-def _merge(pool: _Pool | None, out: BatchOutcome, elite: np.ndarray, knots: np.ndarray, keep: int) -> _Pool:
-    """The ``keep`` lowest-cost living candidates of ``pool`` and ``out`` (ties: earlier first)."""
+def _merge(pool: _Pool | None, out: BatchOutcome, elite: np.ndarray, knots: np.ndarray, keep: int,
+           anchored: int = 0, extra_root: float = 0.0) -> _Pool:
+    """The ``keep`` survivors kept of the living candidates of ``pool`` and ``out``: the
+    ``keep - anchored`` of lowest cost, best first, then the ``anchored`` of lowest anchored cost
+    (``cost + extra_root * root_cost``) among the rest, best first (ties: in ``pool`` then ``out``
+    order). Merging batch by batch keeps, up to ties, what one selection over all of them would: a
+    candidate left out once is worse by both costs than ones that stay."""
     alive = np.flatnonzero(out.alive)
     new = _Pool(cost=out.cost[alive], elite=elite[alive], knots=knots[alive], outcome=_rows(out, alive))
     if pool is not None:
         new = _Pool(cost=np.concatenate([pool.cost, new.cost]), elite=np.concatenate([pool.elite, new.elite]),
                     knots=np.concatenate([pool.knots, new.knots]), outcome=_concat(pool.outcome, new.outcome))
-    order = np.argsort(new.cost, kind="stable")[:keep]
+    by_cost = np.argsort(new.cost, kind="stable")
+    order = by_cost[:keep - anchored]
+    if anchored > 0:
+        rest = by_cost[keep - anchored:]
+        rest = np.sort(rest)  # back to arrival order, so that ties go to the earlier
+        anchored_cost = new.cost[rest] + extra_root * new.outcome.root_cost[rest]
+        order = np.concatenate([order, rest[np.argsort(anchored_cost, kind="stable")[:anchored]]])
     return _Pool(cost=new.cost[order], elite=new.elite[order], knots=new.knots[order],
                  outcome=_rows(new.outcome, order))
 
@@ -363,13 +376,13 @@ def _merge(pool: _Pool | None, out: BatchOutcome, elite: np.ndarray, knots: np.n
 def _rows(out: BatchOutcome, idx: np.ndarray) -> BatchOutcome:
     return BatchOutcome(cost=out.cost[idx], alive=out.alive[idx], failed_rule=out.failed_rule[idx],
                         targets=out.targets[idx], states=out.states[idx], hand_contact=out.hand_contact[idx],
-                        step_cost=out.step_cost[idx], counters=out.counters[idx])
+                        step_cost=out.step_cost[idx], counters=out.counters[idx], root_cost=out.root_cost[idx])
 
 
 def _concat(a: BatchOutcome, b: BatchOutcome) -> BatchOutcome:
     return BatchOutcome(**{name: np.concatenate([getattr(a, name), getattr(b, name)])
                            for name in ("cost", "alive", "failed_rule", "targets", "states", "hand_contact",
-                                        "step_cost", "counters")})
+                                        "step_cost", "counters", "root_cost")})
 
 
 def ranked_deaths(deaths: dict[str, int]) -> dict[str, int]:
