@@ -28,6 +28,8 @@ class ToyTracker:
         self.clean[-1][list(noisy_backward)] = False
         self.calls: list[tuple[int, int]] = []
         self.replaced: dict[int, set[int]] = {1: set(), -1: set()}
+        self.held: dict[tuple[int, int], InferenceRollout] = {}
+        """(frame, direction) -> the farthest rollout returned from there so far."""
 
     def rollout(self, frame, state, direction, max_steps, budget_s=None, until_stuck=False) -> InferenceRollout:
         self.calls.append((int(frame), int(direction)))
@@ -46,8 +48,16 @@ class ToyTracker:
         rollout = Rollout(direction, np.asarray(frames, dtype=np.int64), states, np.full((n, H), -1, dtype=np.int32),
                           np.ones(n - 1))
         joints = np.tile([0.0, 0.0, 1.0], (n, 52, 1))
-        return InferenceRollout(rollout, joints, np.zeros((n, 4, 3)), np.zeros((n, 2), dtype=bool),
-                                terminated=terminated, nonfinite=False, causes=("object",) if terminated else ())
+        run = InferenceRollout(rollout, joints, np.zeros((n, 4, 3)), np.zeros((n, 2), dtype=bool),
+                               terminated=terminated, nonfinite=False, causes=("object",) if terminated else ())
+        key = (int(frame), int(direction))
+        if key not in self.held or n > len(self.held[key].rollout.frames):
+            self.held[key] = run
+        return run
+
+    def held_rollout(self, frame, direction) -> InferenceRollout | None:
+        key = (int(frame), int(direction))
+        return self.held[key] if key in self.held else None
 
     def set_tracking_target(self, direction, frames, states, source_direction) -> None:
         self.clean[direction][np.asarray(frames, dtype=np.int64)] = True

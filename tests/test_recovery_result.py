@@ -7,7 +7,10 @@ import torch
 from recovery_toy_env import ToyRecoveryEnv
 
 from repho.recovery.buffers import FORWARD, init_direction
-from repho.recovery.result import FALLBACK, KinematicCheck, Segment, recover_result, restart_point
+from repho.recovery.inference import InferenceRollout
+from repho.recovery.result import (FALLBACK, KinematicCheck, RecoveryResult, Segment, longest_simulated, path_result,
+                                 recover_result, restart_point)
+from repho.recovery.rollout import Rollout
 from repho.recovery.tracker import PolicyTracker
 from repho.rl.config import PPOConfig
 from repho.rl.ppo import PPOAgent
@@ -80,3 +83,33 @@ def test_restart_length_zero_goes_on_at_the_next_frame_from_the_input():
         Segment(13, T - 1, True, "end_of_sequence"),
     )
     np.testing.assert_allclose(res.states[13], kin_states[13])  # restarted from the input
+
+
+def _path(n: int) -> InferenceRollout:
+    """A forward rollout over frames 0..n-1 whose joints match the toy input, states 1.0 + frame."""
+    states = np.tile(np.arange(n, dtype=float)[:, None] + 1.0, (1, 4))
+    rollout = Rollout(FORWARD, np.arange(n), states, np.full((n, 32), -1, dtype=np.int32), np.ones(n - 1))
+    return InferenceRollout(rollout, np.tile([0.0, 0.0, 1.0], (n, 52, 1)), np.zeros((n, 4, 3)),
+                            np.zeros((n, 2), dtype=bool), terminated=True, nonfinite=False, causes=("object",))
+
+
+def test_a_held_path_is_a_result_up_to_its_first_failure_against_the_input():
+    _, _, _, _, kin = setup()
+    kin_states = np.zeros((T, 4))
+    res = path_result(_path(20), kin_states, kin, TerminationConfig())
+    assert res.segments == (Segment(0, 19, True, "object"), Segment(20, T - 1, False, FALLBACK))
+    assert res.simulated.tolist() == [True] * 20 + [False] * (T - 20)
+    np.testing.assert_array_equal(res.states[:20, 0], np.arange(20) + 1.0)
+    assert (res.states[20:] == 0).all()  # fallback keeps K
+    kin.joints[12:, :, 0] = 2.0  # the input jumps 2 m away from frame 12: rule (iv) fires there
+    res = path_result(_path(20), kin_states, kin, TerminationConfig())
+    assert res.segments == (Segment(0, 11, True, "joints"), Segment(12, T - 1, False, FALLBACK))
+    assert longest_simulated(res) == 12
+
+
+def test_the_longest_simulated_segment_is_what_sr_f_counts():
+    segments = (Segment(0, 9, True, "joints"), Segment(10, 11, False, FALLBACK), Segment(12, 29, True, "end_of_sequence"))
+    res = RecoveryResult(np.zeros((T, 4)), np.ones(T, bool), np.zeros((T, 2), bool), segments)
+    assert longest_simulated(res) == 18
+    none = RecoveryResult(np.zeros((T, 4)), np.zeros(T, bool), np.zeros((T, 2), bool), (Segment(0, T - 1, False, FALLBACK),))
+    assert longest_simulated(none) == 0

@@ -191,3 +191,34 @@ def test_a_forward_search_that_gives_up_is_not_continued():
     rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(), SearchRecoveryConfig(), seed=0)
     rec.run_epoch(time.monotonic() + 60)
     assert tracker.calls[:2] == [(0, 1), (T - 1, -1)]
+
+
+SPOILED = 5
+
+
+class SpoilingToy(ToyTracker):
+    """A tracking-target write from the backward direction makes the forward target at
+    :data:`SPOILED` untrackable: the seam between two different bodies' states."""
+
+    def set_tracking_target(self, direction, frames, states, source_direction) -> None:
+        super().set_tracking_target(direction, frames, states, source_direction)
+        if direction == 1 and source_direction == -1:
+            self.clean[1][SPOILED] = False
+
+
+def test_a_forward_search_the_run_held_is_kept_when_the_result_pass_over_new_targets_gets_less_far():
+    """The epoch's forward search reached frame 29; the update spoils frame 5 of the forward
+    target, so the result pass stops at 4 (no restart allowed here): the result is the held
+    search, 0-29, not 0-4. With the plain toy the pass is the result as before."""
+    tracker = SpoilingToy(T, noisy_forward=(NOISY_FWD,), noisy_backward=(NOISY_BWD,))
+    rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(),
+                         SearchRecoveryConfig(restart_min_length=10 ** 6), seed=0)
+    _, res = _run(rec, 1)
+    assert not tracker.clean[1][SPOILED]
+    assert rec.result_source == "held forward search" and rec.pass_longest == SPOILED
+    assert res.segments == (Segment(0, NOISY_FWD - 1, True, "object"), Segment(NOISY_FWD, T - 1, False, FALLBACK))
+    assert res.simulated.sum() == NOISY_FWD
+    assert tracker.calls[-1] == (0, 1)  # the result pass did run, and got less far
+    plain, _ = _recovery(restart_min_length=10 ** 6)
+    _, res = _run(plain, 1)
+    assert plain.result_source == "result pass" and res.segments[0] == Segment(0, T - 1, True, END)

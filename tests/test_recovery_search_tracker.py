@@ -219,3 +219,20 @@ def test_a_search_the_budget_stopped_says_where_it_was_stuck_and_the_cache_keeps
     entry.run = run  # as a finished search's is
     again = cache_from_arrays(section(tracker.state_arrays(), "cache"), "<test>")
     assert next(iter(again.entries.values())).run.stuck == run.stuck
+
+
+def test_the_held_rollout_is_the_farthest_cached_search_as_it_stands_even_after_its_targets_changed():
+    tracker = _tracker()
+    assert tracker.held_rollout(0, 1) is None
+    short = tracker.rollout(0, _start(tracker), 1, 3)
+    run = tracker.rollout(0, _start(tracker), 1, 12)  # another search (max_steps differs), farther
+    held = tracker.held_rollout(0, 1)
+    assert len(short.rollout.frames) < len(held.rollout.frames)
+    np.testing.assert_array_equal(held.rollout.states, run.rollout.states)
+    np.testing.assert_array_equal(held.joints, run.joints)
+    tracker.set_tracking_target(1, np.array([5]), _moved(tracker, 5), 1)
+    steps, rewound = tracker.stats.control_steps, tracker.cache.rewound
+    still = tracker.held_rollout(0, 1)  # nothing is rewound or searched
+    np.testing.assert_array_equal(still.rollout.states, run.rollout.states)
+    assert tracker.stats.control_steps == steps and tracker.cache.rewound == rewound
+    assert tracker.held_rollout(0, -1) is None and tracker.held_rollout(1, 1) is None

@@ -155,6 +155,8 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
         "tracker": "sampling",
         "epochs": recovery.epoch,
         "stopped_by": stopped_by,
+        "result_from": recovery.result_source,
+        "result_pass_longest_segment": recovery.pass_longest,
         "resumed_after_epoch": None if saved is None else saved.epoch,
         "budget_s": round(budget, 1),
         "fraction_simulated": res.fraction_simulated,

@@ -175,6 +175,36 @@ def recover_result(
     return RecoveryResult(states, simulated, contact, tuple(_merge(segments)))
 
 
+def path_result(run: InferenceRollout, kin_states: np.ndarray, kin: KinematicCheck,
+                cfg: TerminationConfig) -> RecoveryResult:
+    """A forward rollout from frame 0 as the whole result: its frames before its first S.6
+    failure against the input simulated, every frame after kinematic fallback (no restart)."""
+    t_all = len(kin_states)
+    states = np.array(kin_states, dtype=np.float64, copy=True)
+    simulated = np.zeros(t_all, dtype=bool)
+    contact = np.zeros((t_all, 2), dtype=bool)
+    f = run.rollout.frames
+    if len(f) == 0 or f[0] != 0:
+        raise ValueError("path_result: the rollout must start at frame 0")
+    pos, rule = failure_position(run, kin, cfg)
+    good = len(f) if pos is None else pos
+    segments = []
+    if good > 0:
+        states[f[:good]] = run.rollout.states[:good]
+        simulated[f[:good]] = True
+        contact[f[:good]] = run.hand_contact[:good]
+        ended = END if f[good - 1] == t_all - 1 else (rule or "+".join(run.causes) or BUDGET)
+        segments.append(Segment(0, int(f[good - 1]), True, ended))
+    if good < t_all:
+        segments.append(Segment(good, t_all - 1, False, FALLBACK))
+    return RecoveryResult(states, simulated, contact, tuple(segments))
+
+
+def longest_simulated(res: RecoveryResult) -> int:
+    """Frames of the longest simulated segment of ``res`` (the one SR-F counts, Table S.5)."""
+    return max((s.end - s.start + 1 for s in res.segments if s.simulated), default=0)
+
+
 def _merge(segments: list[Segment]) -> list[Segment]:
     """Fallback ranges that touch are joined."""
     out: list[Segment] = []

@@ -44,7 +44,7 @@ from repho.recovery.buffers import (DIRECTIONS, FORWARD, DirectionBuffers, direc
 from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
 from repho.recovery.contact_points import contact_table
 from repho.recovery.inference import InferenceRollout
-from repho.recovery.result import KinematicCheck, RecoveryResult, recover_result
+from repho.recovery.result import KinematicCheck, RecoveryResult, longest_simulated, path_result, recover_result
 from repho.recovery.sampling import DirectionSampler, Starts, maybe_switch, new_sampler, sample_starts
 from repho.recovery.tracker import ResumableTracker
 from repho.recovery.updates import best_state, inter_cross_update, intra_update, track_update
@@ -106,6 +106,11 @@ class SearchRecovery:
         """Epochs completed."""
         self.whole = False
         """An epoch ended because the result is whole (:attr:`SearchEpoch.whole`): no more epochs."""
+        self.result_source = ""
+        """What :meth:`result` returned: ``result pass``, or ``held forward search`` when a forward
+        search from frame 0 the run held before the pass reached farther (empty before)."""
+        self.pass_longest = 0
+        """Frames of the longest simulated piece the result pass itself found (whichever was returned)."""
 
     # ------------------------------------------------------------------------------- epochs
     def run_epoch(self, deadline: float, on_phase: Callable[[str], None] | None = None) -> SearchEpoch:
@@ -294,12 +299,24 @@ class SearchRecovery:
 
     # ------------------------------------------------------------------------------- result
     def result(self, kin: KinematicCheck, termination: TerminationConfig, deadline: float | None) -> RecoveryResult:
-        """The forward rollout from frame 0 with restarts, S.6 against the input (module doc)."""
+        """The forward rollout from frame 0 with restarts, S.6 against the input (module doc);
+        when the forward search from frame 0 the run held before it (made over earlier targets,
+        simulated all the same) passes the input's rules over a longer piece than the pass's
+        longest, that search with kinematic fallback after it instead (:attr:`result_source`): a
+        tracking-target update must not take away a path the method had found."""
         fwd = self.bufs[FORWARD]
+        held = self.tracker.held_rollout(0, FORWARD)  # before the pass rewinds it
         self.tracker.set_contact_table(FORWARD, contact_table(fwd.self_.cp, fwd.self_.length))
         restart = self.schedule.restart_min_length
-        return recover_result(self.tracker, fwd, self.kin[FORWARD], kin, termination,
-                              self.cfg.l_valid_1 if restart is None else restart, deadline)
+        res = recover_result(self.tracker, fwd, self.kin[FORWARD], kin, termination,
+                             self.cfg.l_valid_1 if restart is None else restart, deadline)
+        self.result_source, self.pass_longest = "result pass", longest_simulated(res)
+        if held is not None:
+            kept = path_result(held, self.kin[FORWARD], kin, termination)
+            if longest_simulated(kept) > longest_simulated(res):
+                self.result_source = "held forward search"
+                return kept
+        return res
 
     def summary(self) -> dict[str, object]:
         """Buffer facts per direction, for result.json."""

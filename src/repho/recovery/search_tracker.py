@@ -193,6 +193,25 @@ class SearchTracker:
         entry.run = None if search.stopped in CONTINUABLE else run
         return run
 
+    def held_rollout(self, frame: int, direction: int) -> InferenceRollout | None:
+        """The cached search from ``frame`` in ``direction`` whose path reaches farthest, measured as
+        it stands: a search whose targets changed is not rewound here (its path was simulated all
+        the same), None when the cache holds no such search."""
+        best = None
+        for entry in self.cache.entries.values():
+            search = entry.search
+            if search.direction != direction or search.start_frame != frame:
+                continue
+            path = result_of(search)
+            if best is None or len(path.frames) > len(best[1].frames):
+                best = (search, path)
+        if best is None:
+            return None
+        search, path = best
+        gave_up = search.stopped not in ("", END, *CONTINUABLE)
+        return self._measured(path.frames, path.states, path.hand_contact, path.step_cost, direction, gave_up,
+                              search.failed_by)
+
     def _unchanged(self, entry: CachedSearch, direction: int) -> bool:
         """No target the entry's search read changed since it last ran."""
         lo, hi = frames_read(entry.search, self.cfg.horizon, self.num_frames)

@@ -75,6 +75,12 @@ class ResumableTracker(Tracker, Protocol):
         ``where`` (the checkpoint file)."""
         ...
 
+    def held_rollout(self, frame: int, direction: int) -> InferenceRollout | None:
+        """The farthest rollout from ``frame`` in ``direction`` the tracker holds as it stands
+        (nothing is run, nothing changes; a search whose targets changed since is not rewound),
+        or None when it holds none."""
+        ...
+
 
 class PolicyTracker:
     """The PPO policies of the recovery as a :class:`Tracker` (one inference env per direction)."""
