@@ -142,8 +142,8 @@ class TrackerConfig:
     it among those the cost itself did not keep (the other K - this are the best by the cost, as
     with 0). Two lineages live side by side, one that follows the whole target and one that holds
     the root to it, and a window fails only when both die. 0 turns it off. Off by default: with 8 of
-    16 the five noisy benchmark inputs reached 395 frames against 465 with 0 (worse on four of them;
-    seed 0, 7 minutes; docs/tracking.md "Elites that hold the root, tried")."""
+    16 the five noisy benchmark inputs reached 395 frames against 502 with 0 (worse on four of them;
+    seed 0, 7 minutes, paired runs; docs/tracking.md "Elites that hold the root, tried")."""
     anchored_root_position: float = 200.0
     """Root-position weight (per m^2) of the anchored cost (:attr:`anchored_elites`); the default
     cost's is ``cost.root_position``. 200 (four times the default) took the noisy table and
