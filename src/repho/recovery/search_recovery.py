@@ -313,7 +313,7 @@ class SearchRecovery:
         self.result_source, self.pass_longest = "result pass", longest_simulated(res)
         if held is not None:
             kept = path_result(held, self.kin[FORWARD], kin, termination)
-            if longest_simulated(kept) > longest_simulated(res):
+            if longest_simulated(kept) > self.pass_longest:
                 self.result_source = "held forward search"
                 return kept
         return res

@@ -40,6 +40,7 @@ from repho.control.candidates import CandidateSimulator
 from repho.control.config import TrackerConfig
 from repho.control.search import (CONTINUABLE, END, Progress, SamplingTracker, SearchState, deaths_text, new_search,
                                   result_of, rewind)
+from repho.control.result import TrackResult
 from repho.control.state_io import search_state_arrays, search_state_from_arrays
 from repho.errors import input_error
 from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
@@ -184,9 +185,7 @@ class SearchTracker:
         self.stats.frames += max(len(res.frames) - before[0], 0)
         self.stats.control_steps += search.control_steps - before[1]
         self.stats.seconds += search.seconds - before[2]
-        gave_up = search.stopped not in ("", END, *CONTINUABLE)
-        run = self._measured(res.frames, res.states, res.hand_contact, res.step_cost, direction, gave_up,
-                             search.failed_by)
+        run, gave_up = self._path_rollout(search, res)
         if not gave_up and search.stopped != END and search.stall_frame >= 0:
             run = dataclasses.replace(run, stuck=stall_note(search))
         entry.version = self.version[direction]
@@ -207,10 +206,13 @@ class SearchTracker:
                 best = (search, path)
         if best is None:
             return None
-        search, path = best
+        return self._path_rollout(*best)[0]
+
+    def _path_rollout(self, search: SearchState, path: TrackResult) -> tuple[InferenceRollout, bool]:
+        """``search``'s path (:func:`result_of`) as a measured rollout, and whether the search gave up."""
         gave_up = search.stopped not in ("", END, *CONTINUABLE)
-        return self._measured(path.frames, path.states, path.hand_contact, path.step_cost, direction, gave_up,
-                              search.failed_by)
+        return self._measured(path.frames, path.states, path.hand_contact, path.step_cost, search.direction,
+                              gave_up, search.failed_by), gave_up
 
     def _unchanged(self, entry: CachedSearch, direction: int) -> bool:
         """No target the entry's search read changed since it last ran."""
