@@ -36,15 +36,33 @@ def _run(rec: SearchRecovery, epochs: int):
     return reports, rec.result(_kin(), TerminationConfig(), far)
 
 
-def test_epoch_one_starts_each_direction_at_its_first_frame_and_updates_only_the_start():
+def test_epoch_one_starts_each_direction_at_its_first_frame_and_stores_what_a_long_search_passed():
     rec, tracker = _recovery()
     report = rec.run_epoch(time.monotonic() + 60)
     assert tracker.calls[:2] == [(0, 1), (T - 1, -1)]
     assert report.events[:2] == [f"forward: 0 -> {NOISY_FWD - 1} (gave up: object)",
                                  f"backward: {T - 1} -> {NOISY_BWD + 1} (gave up: object)"]
-    fwd, bwd = rec.bufs[1].self_.length, rec.bufs[-1].self_.length
-    assert fwd[0].max() == NOISY_FWD - 1 and np.count_nonzero(fwd) == 1  # traverse mode: U = {t_start}
-    assert bwd[T - 1].max() == T - 1 - (NOISY_BWD + 1) and np.count_nonzero(bwd) == 1
+    fwd, bwd = rec.bufs[1].self_, rec.bufs[-1].self_
+    # the forward search (29 frames, not more than L_valid,2 = 40) stores its start only ...
+    own_fwd = fwd.writer == 1
+    assert fwd.length[0].max() == NOISY_FWD - 1 and np.flatnonzero(own_fwd.any(axis=1)).tolist() == [0]
+    # ... the backward one (88 frames) every frame it passed, with the length left from there
+    # (its last frame, L = 0, no rule stores)
+    passed = np.arange(NOISY_BWD + 2, T)
+    own_bwd = (bwd.writer == -1).any(axis=1)
+    assert np.flatnonzero(own_bwd).tolist() == passed.tolist()
+    np.testing.assert_array_equal(bwd.length[passed, :2].max(axis=1), passed - (NOISY_BWD + 1))
+    # so the cross update has backward states to seed the forward slot 3 with (L_d > m)
+    seeded = np.flatnonzero(fwd.writer[:, 2] == -1)
+    assert seeded.tolist() == list(range(NOISY_BWD + 1, T - 1 - RecoveryConfig().m))
+
+
+def test_with_the_printed_traverse_rule_epoch_one_stores_only_the_starts():
+    rec, _ = _recovery(store_passed_frames=False)
+    rec.run_epoch(time.monotonic() + 60)
+    for d, start in ((1, 0), (-1, T - 1)):
+        own = (rec.bufs[d].self_.writer == d).any(axis=1)
+        assert np.flatnonzero(own).tolist() == [start]  # traverse mode: U = {t_start}
 
 
 def test_a_frame_the_forward_search_cannot_pass_is_crossed_with_backward_states():
@@ -55,10 +73,12 @@ def test_a_frame_the_forward_search_cannot_pass_is_crossed_with_backward_states(
     assert NOISY_FWD in tracker.replaced[1]
     reports, res = _run(rec, 1)
     assert "forward: adaptive sampling from epoch 2" in reports[0].events
-    assert f"forward: 0 -> {T - 1} (ended)" in reports[0].events
+    # the result pass from frame 0 follows the backward states over the noisy frame to the end
     assert res.segments == (Segment(0, T - 1, True, END),)
     # in adaptive mode a long rollout updates every frame it passed (Alg. 2 line 23)
-    assert (rec.bufs[1].self_.length.max(axis=1)[: T - 1] > 0).all()
+    sb = rec.bufs[1].self_
+    written = np.flatnonzero(((sb.epoch == 2) & (sb.writer == 1)).any(axis=1))
+    assert len(written) > RecoveryConfig().l_valid_2 and written.tolist() == list(range(written[0], T - 1))
 
 
 def test_without_the_backward_direction_the_noisy_frame_stays_a_failure():

@@ -103,6 +103,9 @@ SMALL = {"control.samples": "16", "control.elites": "4", "control.rounds": "1", 
          # thresholds a 12-frame clip reaches, so the B_track updates write targets
          "recovery.n1": "2", "recovery.n2": "3", "recovery.l_valid_1": "3", "recovery.l_valid_2": "4",
          "recovery.m": "1",
+         # L_min over all slots, as printed: the searches of a clip tracked whole then still replace
+         # targets (over the own searches' slots they would not: tau_track is those searches)
+         "search_recovery.track_min_own_rollouts": "false",
          # the forward search tracks these 12 frames whole in epoch 1; the epochs after are the test
          "search_recovery.stop_when_whole": "false"}
 SET = [arg for key, value in SMALL.items() for arg in ("--set", f"{key}={value}")]

@@ -13,6 +13,7 @@ from repho.recovery.updates import (
     inter_cross_update,
     intra_update,
     self_replace_mask,
+    track_l_min,
     track_update,
     update_positions,
     worst_slot,
@@ -214,3 +215,41 @@ def test_track_update_n1_n2_thresholds():
     assert (stats.own_writes, stats.opponent_writes) == (5, 4)
     stats = track_update(own, None, frames, states, cfg, epoch=200)
     assert stats.opponent_writes == 0
+
+
+def test_track_l_min_over_the_own_rollouts_slots():
+    bufs = init_direction(kin(), BACKWARD)
+    sb = bufs.self_
+    sb.length[2] = [7, 0, 9]
+    sb.writer[2] = [-1, 0, 1]  # slot 1 a backward rollout, slot 2 empty, slot 3 seeded by the forward
+    sb.length[3] = [0, 0, 8]
+    sb.writer[3] = [0, 0, 1]  # only the forward's seed
+    sb.length[4] = [5, 3, 0]
+    sb.writer[4] = [-1, -1, 0]
+    frames = np.array([2, 3, 4, 5])
+    assert track_l_min(bufs, frames, own_rollouts_only=False).tolist() == [0, 0, 0, 0]
+    assert track_l_min(bufs, frames, own_rollouts_only=True).tolist() == [7, 0, 3, 0]
+
+
+def test_track_update_over_the_own_rollouts_leaves_what_a_stored_search_tracked():
+    """A forward search stored 0-10 in one slot (the others empty); the backward tau_track
+    travelled to each frame from 11: over all slots (L_min 0) it replaces the forward targets
+    wherever it travelled more than n2, over the own rollouts' slots only where it travelled n2
+    more than the forward search has left from there."""
+    frames = np.arange(11, -1, -1)  # backward from t_best = 11 to 0
+    states = np.stack([frames + 50.0, np.zeros(12)], axis=1)
+    for own_only, written in ((False, list(range(0, 6))), (True, [])):
+        cfg = RecoveryConfig(n1=3, n2=5, track_min_own_rollouts=own_only)
+        bwd, fwd = init_direction(kin(), BACKWARD), init_direction(kin(), FORWARD)
+        fwd.self_.length[:11, 0] = 10 - np.arange(11)
+        fwd.self_.writer[:11, 0] = FORWARD
+        track_update(bwd, fwd, frames, states, cfg, epoch=1)
+        assert np.flatnonzero(fwd.track.writer == BACKWARD).tolist() == written
+    # where the forward search did not go (frames 6-11 here) the backward states still replace
+    cfg = RecoveryConfig(n1=3, n2=5, track_min_own_rollouts=True)
+    bwd, fwd = init_direction(kin(), BACKWARD), init_direction(kin(), FORWARD)
+    fwd.self_.length[:3, 0] = 2 - np.arange(3)
+    fwd.self_.writer[:3, 0] = FORWARD
+    track_update(bwd, fwd, frames, states, cfg, epoch=1)
+    # travelled 11 - t > L_min + 5: t <= 2 has L_min 2 - t (11 - t > 7 - t), t in 3..5 has L_min 0
+    assert np.flatnonzero(fwd.track.writer == BACKWARD).tolist() == [0, 1, 2, 3, 4, 5]

@@ -55,6 +55,18 @@ class RecoveryConfig:
     forward_only: bool = False
     """Ablation switch: train the forward direction only, no dual propagation (CLI --forward-only).
     With no opponent nothing can write slot 3, so the intra-direction update may use all 3 slots."""
+    track_min_own_rollouts: bool = False
+    """Which slots L_min of Alg. 3 line 64 (compared in lines 65 and 68) is taken over. False: all
+    3 slots of the frame, as printed. True: the slots the direction's own rollouts wrote, 0 where
+    none did. With a policy's 1024 rollouts per epoch both intra-direction slots of every frame a
+    rollout reaches hold one by the first update (epoch 100), and the two readings agree; the
+    cross-seeded slot 3 (the opponent's state, with the length the opponent travelled) is then
+    never the smallest. With a handful of searches (the search recovery) one slot of a frame
+    holds the search that passed it and the other still holds the input with L = 0, so the
+    printed min is 0 at frames the direction tracks, and the opponent's tau_track would replace
+    targets there by its own states: on the noisy plastic box 001 (draw 2) the backward states
+    written at frames 26-64 of a forward search that had tracked 0-99 left the result pass at
+    frame 23 (docs/recovery.md)."""
     cross_update_target: str = "opponent"
     """Reading of Alg. 3 line 49. ``opponent``: a state that direction d reached at frame t seeds
     the opponent's slot 3, B_self^dbar[t][3] <- {Kin_d, CP_d, L_d, R_dbar} (the compared L and the
@@ -163,6 +175,17 @@ class SearchRecoveryConfig:
     recovery is whole there, and over that noise draw's five clips level with its baseline, SR-F
     52.4 against 52.8, where with equal shares it had 44.2; docs/recovery.md "The forward search
     first"). False: equal shares."""
+    store_passed_frames: bool = True
+    """Alg. 2 line 23 in traverse mode too: a search longer than L_valid,2 stores every frame it
+    passed (U = every frame of tau), as adaptive mode does. Traverse RSI stores only t_start
+    because over its 30 epochs a rollout starts at every frame in turn; the search's one traverse
+    epoch starts one rollout per direction, whose passed frames are the only knowledge of them
+    the buffers can get (without it, after epoch 1 the buffers hold an L at each direction's first
+    frame only, the cross update has nothing to write and the tracking-target update compares
+    with empty slots). False: the printed rule."""
+    track_min_own_rollouts: bool = True
+    """:attr:`RecoveryConfig.track_min_own_rollouts` for the search: L_min over the slots the
+    direction's own searches wrote, since a handful of searches leaves most slots empty."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the
@@ -183,7 +206,8 @@ class SearchRecoveryConfig:
     def recovery_config(self, base: RecoveryConfig) -> RecoveryConfig:
         """``base`` with its epoch-based values replaced by this config's."""
         return base.replace(traverse_rsi_epochs=self.traverse_rsi_epochs, min_valid_slots=self.min_valid_slots,
-                            cross_period=self.cross_period, track_period=self.track_period)
+                            cross_period=self.cross_period, track_period=self.track_period,
+                            track_min_own_rollouts=self.track_min_own_rollouts)
 
     @staticmethod
     def paper() -> SearchRecoveryConfig:

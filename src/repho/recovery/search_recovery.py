@@ -141,7 +141,8 @@ class SearchRecovery:
                     # cut by its share on its way: on with the epoch's time until it is stuck
                     run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(),
                                                max(deadline - time.monotonic(), 0.0), until_stuck=True)
-                stats = intra_update(bufs, run.rollout, self.cfg, sampler.adaptive, self.epoch, self.kin[d])
+                every_frame = sampler.adaptive or self.schedule.store_passed_frames
+                stats = intra_update(bufs, run.rollout, self.cfg, every_frame, self.epoch, self.kin[d])
                 tally[f"{name}/rollouts"] += 1
                 tally[f"{name}/frames"] += run.rollout.steps
                 tally[f"{name}/self_writes"] += stats.self_writes

@@ -196,6 +196,19 @@ class TrackStats:
     """Frames of B_track^dbar replaced (Alg. 3 line 69)."""
 
 
+def track_l_min(bufs: DirectionBuffers, frames: np.ndarray, own_rollouts_only: bool) -> np.ndarray:
+    """(n,) L_min^self (L_min^opp-self) of Alg. 3 line 64 at ``frames``: the smallest L over the
+    frame's slots, or with ``own_rollouts_only`` over the slots the direction's own rollouts wrote
+    (writer == the buffer's direction; 0 where none did)
+    (:attr:`~repho.recovery.config.RecoveryConfig.track_min_own_rollouts`)."""
+    length = bufs.self_.length[frames]
+    if not own_rollouts_only:
+        return length.min(axis=1)
+    own = bufs.self_.writer[frames] == bufs.direction
+    masked = np.where(own, length, np.iinfo(length.dtype).max)
+    return np.where(own.any(axis=1), masked.min(axis=1), 0)
+
+
 def track_update(
     own: DirectionBuffers,
     opponent: DirectionBuffers | None,
@@ -214,13 +227,13 @@ def track_update(
     l_self = remaining_lengths(frames, t_end)
     l_cross = travelled_lengths(frames, t_best)
     d = np.int8(own.direction)
-    own_write = l_self > own.self_.length[frames].min(axis=1) + cfg.n1
+    own_write = l_self > track_l_min(own, frames, cfg.track_min_own_rollouts) + cfg.n1
     own.track.state[frames[own_write]] = states[own_write]
     own.track.writer[frames[own_write]] = d
     own.track.epoch[frames[own_write]] = epoch
     n_opp = 0
     if opponent is not None:
-        opp_write = l_cross > opponent.self_.length[frames].min(axis=1) + cfg.n2
+        opp_write = l_cross > track_l_min(opponent, frames, cfg.track_min_own_rollouts) + cfg.n2
         opponent.track.state[frames[opp_write]] = states[opp_write]
         opponent.track.writer[frames[opp_write]] = d
         opponent.track.epoch[frames[opp_write]] = epoch
