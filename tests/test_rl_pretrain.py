@@ -93,6 +93,21 @@ def _error(capsys, args) -> str:
     return err
 
 
+def test_the_seed_sets_the_network_init_and_the_split(runs, tmp_path):
+    root, seq, track, out = runs
+    reps = {}
+    for seed in (None, 0, 3):
+        folder = tmp_path / f"s{seed}"
+        extra = [] if seed is None else ["--seed", str(seed)]
+        assert main(["pretrain", str(track), "--out", str(folder), "--epochs", "5", *extra, *NET_SET, *SMALL_SEARCH]) == 0
+        reps[seed] = json.loads((folder / "pretrain.json").read_text())
+        cfg = json.loads((folder / "config.json").read_text())
+        assert reps[seed]["bc"]["seed"] == cfg["rl"]["seed"] == (0 if seed is None else seed)
+    # the preset's seed is 0: the same clone; seed 3 another init and split
+    assert reps[None]["held_out_action_rmse_after"] == reps[0]["held_out_action_rmse_after"]
+    assert reps[3]["held_out_action_rmse_before"] != reps[0]["held_out_action_rmse_before"]
+
+
 def test_bad_input_is_a_one_line_error(runs, tmp_path, capsys):
     root, seq, track, out = runs
     assert "missing" in _error(capsys, ["pretrain", str(tmp_path), "--out", str(tmp_path / "a")])

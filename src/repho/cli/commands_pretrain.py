@@ -23,6 +23,7 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., "--out", help="Run folder to create."),
         preset: str = typer.Option("cpu", "--preset", help=f"One of {', '.join(PRESETS)} (the preset the runs were tracked with and `repho train` will use)."),
         epochs: int = typer.Option(None, "--epochs", min=0, help="Cloning passes over the pairs (default: the preset's bc.epochs)."),
+        seed: int = typer.Option(None, "--seed", help="Seed of the cloning: the network's init (rl.seed), the held-out split and the batches (bc.seed) (default: the preset's)."),
         dagger_rounds: int = typer.Option(0, "--dagger-rounds", min=0, help="DAgger rounds after cloning: roll the policy out, label its states with short searches (control.* config), clone again."),
         dagger_centred: bool = typer.Option(False, "--dagger-centred", help="Centre each DAgger label search on the policy's own action (a label corrects it) instead of on the reference's targets."),
         overrides: list[str] = typer.Option([], "--set", help=SET_HELP),
@@ -34,9 +35,13 @@ def register(app: typer.Typer) -> None:
         from repho.rl.config import BCConfig, DAggerConfig
 
         cfg = resolve(preset, parse_overrides(overrides))
+        if seed is not None:
+            cfg = dataclasses.replace(cfg, rl=dataclasses.replace(cfg.rl, seed=seed))
         bc = getattr(BCConfig, preset)()
         if epochs is not None:
             bc = dataclasses.replace(bc, epochs=epochs)
+        if seed is not None:
+            bc = dataclasses.replace(bc, seed=seed)
         runs = [load_track_run(path) for path in track_runs]
         check_runs(runs, cfg)  # a bad run fails before the folder is created
         folder = create(out, cfg, track_runs[0])
