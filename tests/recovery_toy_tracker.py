@@ -28,6 +28,8 @@ class ToyTracker:
         self.clean[-1][list(noisy_backward)] = False
         self.calls: list[tuple[int, int]] = []
         self.replaced: dict[int, set[int]] = {1: set(), -1: set()}
+        self.tables: list[int] = []
+        """Directions of the contact tables set, in order."""
         self.held: dict[tuple[int, int], InferenceRollout] = {}
         """(frame, direction) -> the farthest rollout returned from there so far."""
 
@@ -65,6 +67,7 @@ class ToyTracker:
 
     def set_contact_table(self, direction, table) -> None:
         assert table.shape == (self.num_frames, H)
+        self.tables.append(int(direction))
 
     def time_reversed(self, states):
         out = np.array(states, dtype=np.float64, copy=True)

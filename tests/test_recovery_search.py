@@ -108,6 +108,12 @@ def test_the_cross_update_seeds_the_forward_slot_3_with_reversed_backward_states
     assert (slot3.state[written, 2, 0] == written).all()
 
 
+def test_each_epoch_sets_the_contact_tables_and_the_result_pass_keeps_the_last():
+    rec, tracker = _recovery()
+    _run(rec, 1)  # run_epoch, then the result
+    assert tracker.tables == [1, -1]
+
+
 def test_no_time_left_gives_kinematic_fallback_everywhere():
     rec, tracker = _recovery()
     report = rec.run_epoch(time.monotonic() - 1.0)

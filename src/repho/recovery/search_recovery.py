@@ -18,7 +18,13 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
   reaches the last frame and passes S.6 against the input ends the epoch and the run
   (``stop_when_whole``);
 - **result**: the forward rollout from frame 0 with restarts from buffer states, S.6 checked
-  against the input (:func:`repho.recovery.result.recover_result`), given the time left.
+  against the input (:func:`repho.recovery.result.recover_result`), given the time left. It
+  searches with the cost of the last epoch, whose Eq. 10 contact table was set at that epoch's
+  start: a policy's inference runs the policy as trained, with no reward, and for a search the
+  cost is the policy; a table rebuilt from what the epoch stored would mark the frames whose
+  points it changes and rewind the epoch's forward search there, to search again in the little
+  time the pass has (on the `medium` noisy plastic box 001 of draw 2: 0-19 against the 0-99 the
+  epoch's search held, docs/recovery.md).
 
 Nothing here knows how a rollout is made: it only calls the :class:`~repho.recovery.tracker.Tracker`
 interface, so the same driver runs on any tracker (the tests drive it with a toy one).
@@ -306,8 +312,8 @@ class SearchRecovery:
         longest, that search with kinematic fallback after it instead (:attr:`result_source`): a
         tracking-target update must not take away a path the method had found."""
         fwd = self.bufs[FORWARD]
-        held = self.tracker.held_rollout(0, FORWARD)  # before the pass rewinds it
-        self.tracker.set_contact_table(FORWARD, contact_table(fwd.self_.cp, fwd.self_.length))
+        # before the pass rewinds it; the pass keeps the contact table of the last epoch (module doc)
+        held = self.tracker.held_rollout(0, FORWARD)
         restart = self.schedule.restart_min_length
         res = recover_result(self.tracker, fwd, self.kin[FORWARD], kin, termination,
                              self.cfg.l_valid_1 if restart is None else restart, deadline)
