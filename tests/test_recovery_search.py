@@ -66,7 +66,7 @@ def test_with_the_printed_traverse_rule_epoch_one_stores_only_the_starts():
 
 
 def test_a_frame_the_forward_search_cannot_pass_is_crossed_with_backward_states():
-    rec, tracker = _recovery()
+    rec, tracker = _recovery(cross_at_stuck=False)  # Alg. 3 alone (tests/test_recovery_seam.py: the crossing)
     rec.run_epoch(time.monotonic() + 60)
     # Alg. 3 line 69: frames the backward search reached after more than n2 = 60 frames
     assert tracker.replaced[1] == set(range(NOISY_BWD + 1, T - 1 - RecoveryConfig().n2))

@@ -186,6 +186,15 @@ class SearchRecoveryConfig:
     track_min_own_rollouts: bool = True
     """:attr:`RecoveryConfig.track_min_own_rollouts` for the search: L_min over the slots the
     direction's own searches wrote, since a handful of searches leaves most slots empty."""
+    cross_at_stuck: bool = True
+    """After each epoch's Alg. 3 updates: a direction whose farthest search from its first frame
+    stopped on a frame the opponent's search passed takes the opponent's states as tracking
+    targets after the frame where the two paths are closest (:mod:`repho.recovery.seam`). Alg. 3
+    line 69 would write them only where the opponent travelled n2 = 60 frames more, which a clip
+    of 126 frames with a search stuck at 99 never gives. Needs both directions and the
+    kinematics update. Measured on the `medium` noisy plastic box 001 (7 minutes): draw 2, result
+    0-111 against 0-99 without (seam at frame 79, paths 31.5 cm apart); draw 0, 0-81 either way
+    (paths 70 cm apart at the seam) (docs/recovery.md, "Crossing where the forward search is stuck")."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the

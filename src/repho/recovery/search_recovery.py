@@ -12,7 +12,10 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
 - every ``cross_period`` epochs the inter-direction cross update (Alg. 3 lines 41-53), every
   ``track_period`` epochs the tracking-target update (lines 54-73): a rollout of each direction
   from its best stored state (both before any write), whose states replace B_track where the
-  stricter conditions hold; the new targets go into the reference the searches read; within an
+  stricter conditions hold; the new targets go into the reference the searches read; then, with
+  ``cross_at_stuck``, a direction whose search from its first frame is stuck on a frame the
+  opponent's passed gets the opponent's states as targets from their seam on
+  (:mod:`repho.recovery.seam`); within an
   epoch each direction gets an equal share of the time left, except that a forward search the
   share stops on its way goes on until it is stuck (``forward_first``); a forward search from frame 0 that
   reaches the last frame and passes S.6 against the input ends the epoch and the run
@@ -52,6 +55,7 @@ from repho.recovery.contact_points import contact_table
 from repho.recovery.inference import InferenceRollout
 from repho.recovery.result import KinematicCheck, RecoveryResult, longest_simulated, path_result, recover_result
 from repho.recovery.sampling import DirectionSampler, Starts, maybe_switch, new_sampler, sample_starts
+from repho.recovery.seam import Seam, frames_after, seam_frame
 from repho.recovery.tracker import ResumableTracker
 from repho.recovery.updates import best_state, inter_cross_update, intra_update, track_update
 from repho.task.config import TerminationConfig
@@ -177,9 +181,48 @@ class SearchRecovery:
                 tally[f"track/{direction_name(d)}_own"] += own
                 tally[f"track/{direction_name(d)}_opponent"] += opp
                 report.events.append(f"tracking target from {direction_name(d)}: {own} own / {opp} opponent frames")
+        if self._crossing_on():
+            for d, (seam, written) in self.crossings().items():
+                tally[f"track/{direction_name(d)}_crossing"] += written
+                report.events.append(
+                    f"crossing: {direction_name(d)} targets after frame {seam.frame} are the "
+                    f"{direction_name(-d)} search's states ({written} frames; paths "
+                    f"{100 * seam.distance:.1f} cm apart there, {seam.overlap} frames in common)")
         report.counts = dict(tally)
         report.seconds = time.monotonic() - t0
         return report
+
+    def _crossing_on(self) -> bool:
+        return self.schedule.cross_at_stuck and not self.cfg.forward_only and self.cfg.kinematic_update
+
+    def crossings(self) -> dict[int, tuple[Seam, int]]:
+        """:attr:`SearchRecoveryConfig.cross_at_stuck` (:mod:`repho.recovery.seam`): per direction
+        whose farthest search from its first frame stopped short of its last frame on a frame the
+        opponent's farthest search from its own first frame passed, that direction's targets after
+        the seam become the opponent's states there (B_track and the tracker's reference, written
+        by the opponent); (seam, frames written) per direction that got them. Both paths are read
+        before either direction is written."""
+        last = {FORWARD: self.num_frames - 1, -FORWARD: 0}
+        held = {d: self.tracker.held_rollout(last[-d], d) for d in self.directions}
+        out: dict[int, tuple[Seam, int]] = {}
+        for d in self.directions:
+            own, opp = held[d], held[-d]
+            if own is None or opp is None or own.rollout.t_end == last[d]:
+                continue
+            seam = seam_frame(own.rollout.frames, own.joints, own.object_points,
+                              opp.rollout.frames, opp.joints, opp.object_points)
+            if seam is None:
+                continue
+            frames = frames_after(seam.frame, d, self.num_frames)
+            at = {int(f): k for k, f in enumerate(opp.rollout.frames)}
+            states = opp.rollout.states[[at[int(f)] for f in frames]]
+            tb = self.bufs[d].track
+            if (tb.writer[frames] == -d).all() and np.array_equal(tb.state[frames], states):
+                continue  # written so by an earlier epoch: writing again would rewind the search on them
+            tb.state[frames], tb.writer[frames], tb.epoch[frames] = states, np.int8(-d), self.epoch
+            self.tracker.set_tracking_target(d, frames, states, -d)
+            out[d] = (seam, len(frames))
+        return out
 
     def _starts(self, d: int) -> Starts:
         n = self.schedule.rollouts_per_epoch
