@@ -26,7 +26,7 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
   start: a policy's inference runs the policy as trained, with no reward, and for a search the
   cost is the policy; a table rebuilt from what the epoch stored would mark the frames whose
   points it changes and rewind the epoch's forward search there, to search again in the little
-  time the pass has (on the `medium` noisy plastic box 001 of draw 2: 0-19 against the 0-99 the
+  time the pass has (on the `medium` noisy plastic box 001 of draw 2: 0-18 against the 0-99 the
   epoch's search held, docs/recovery.md).
 
 Nothing here knows how a rollout is made: it only calls the :class:`~repho.recovery.tracker.Tracker`
@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from repho.errors import input_error
-from repho.recovery.buffers import (DIRECTIONS, FORWARD, DirectionBuffers, direction_name, from_arrays,
+from repho.recovery.buffers import (BACKWARD, DIRECTIONS, FORWARD, DirectionBuffers, direction_name, from_arrays,
                                     init_direction, to_arrays)
 from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
 from repho.recovery.contact_points import contact_table
@@ -202,7 +202,7 @@ class SearchRecovery:
         the seam become the opponent's states there (B_track and the tracker's reference, written
         by the opponent); (seam, frames written) per direction that got them. Both paths are read
         before either direction is written."""
-        last = {FORWARD: self.num_frames - 1, -FORWARD: 0}
+        last = {FORWARD: self.num_frames - 1, BACKWARD: 0}
         held = {d: self.tracker.held_rollout(last[-d], d) for d in self.directions}
         out: dict[int, tuple[Seam, int]] = {}
         for d in self.directions:
