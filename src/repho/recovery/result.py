@@ -129,9 +129,7 @@ def recover_result(
     before it as their budget; once it has passed, the remaining frames are kinematic fallback.
     """
     t_all = len(kin_states)
-    states = np.array(kin_states, dtype=np.float64, copy=True)
-    simulated = np.zeros(t_all, dtype=bool)
-    contact = np.zeros((t_all, 2), dtype=bool)
+    states, simulated, contact = _fallback_everywhere(kin_states)
     segments: list[Segment] = []
     frame, slot = 0, int(np.argmax(bufs.self_.length[0]))
     start_state = bufs.self_.state[0, slot]
@@ -151,9 +149,7 @@ def recover_result(
             pos, rule = len(f), "+".join(run.causes) or "tracker"
         good = len(f) if pos is None else pos
         if good > 0:
-            states[f[:good]] = run.rollout.states[:good]
-            simulated[f[:good]] = True
-            contact[f[:good]] = run.hand_contact[:good]
+            _write_piece(states, simulated, contact, run, good)
             stop = BUDGET if deadline is not None and time.monotonic() >= deadline else "time_limit"
             ended = END if pos is None and f[good - 1] == t_all - 1 else (rule or stop)
             segments.append(Segment(int(f[0]), int(f[good - 1]), True, ended))
@@ -180,9 +176,7 @@ def path_result(run: InferenceRollout, kin_states: np.ndarray, kin: KinematicChe
     """A forward rollout from frame 0 as the whole result: its frames before its first S.6
     failure against the input simulated, every frame after kinematic fallback (no restart)."""
     t_all = len(kin_states)
-    states = np.array(kin_states, dtype=np.float64, copy=True)
-    simulated = np.zeros(t_all, dtype=bool)
-    contact = np.zeros((t_all, 2), dtype=bool)
+    states, simulated, contact = _fallback_everywhere(kin_states)
     f = run.rollout.frames
     if len(f) == 0 or f[0] != 0:
         raise ValueError("path_result: the rollout must start at frame 0")
@@ -190,9 +184,7 @@ def path_result(run: InferenceRollout, kin_states: np.ndarray, kin: KinematicChe
     good = len(f) if pos is None else pos
     segments = []
     if good > 0:
-        states[f[:good]] = run.rollout.states[:good]
-        simulated[f[:good]] = True
-        contact[f[:good]] = run.hand_contact[:good]
+        _write_piece(states, simulated, contact, run, good)
         ended = END if f[good - 1] == t_all - 1 else (rule or "+".join(run.causes) or BUDGET)
         segments.append(Segment(0, int(f[good - 1]), True, ended))
     if good < t_all:
@@ -203,6 +195,22 @@ def path_result(run: InferenceRollout, kin_states: np.ndarray, kin: KinematicChe
 def longest_simulated(res: RecoveryResult) -> int:
     """Frames of the longest simulated segment of ``res`` (the one SR-F counts, Table S.5)."""
     return max((s.end - s.start + 1 for s in res.segments if s.simulated), default=0)
+
+
+def _fallback_everywhere(kin_states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A result's (states, simulated, contact) before any piece: the input K, nothing simulated."""
+    t_all = len(kin_states)
+    return (np.array(kin_states, dtype=np.float64, copy=True), np.zeros(t_all, dtype=bool),
+            np.zeros((t_all, 2), dtype=bool))
+
+
+def _write_piece(states: np.ndarray, simulated: np.ndarray, contact: np.ndarray, run: InferenceRollout,
+                 good: int) -> None:
+    """The first ``good`` frames of ``run`` into a result's arrays, as simulated."""
+    f = run.rollout.frames[:good]
+    states[f] = run.rollout.states[:good]
+    simulated[f] = True
+    contact[f] = run.hand_contact[:good]
 
 
 def _merge(segments: list[Segment]) -> list[Segment]:
