@@ -8,8 +8,8 @@ from recovery_toy_env import ToyRecoveryEnv
 
 from repho.recovery.buffers import FORWARD, init_direction
 from repho.recovery.inference import InferenceRollout
-from repho.recovery.result import (FALLBACK, KinematicCheck, RecoveryResult, Segment, longest_simulated, path_result,
-                                 recover_result, restart_point)
+from repho.recovery.result import (CUT, END, FALLBACK, KinematicCheck, RecoveryResult, Segment, longest_simulated,
+                                   longest_start, path_result, recover_result, restart_point, with_later_piece)
 from repho.recovery.rollout import Rollout
 from repho.recovery.tracker import PolicyTracker
 from repho.rl.config import PPOConfig
@@ -85,10 +85,11 @@ def test_restart_length_zero_goes_on_at_the_next_frame_from_the_input():
     np.testing.assert_allclose(res.states[13], kin_states[13])  # restarted from the input
 
 
-def _path(n: int) -> InferenceRollout:
-    """A forward rollout over frames 0..n-1 whose joints match the toy input, states 1.0 + frame."""
-    states = np.tile(np.arange(n, dtype=float)[:, None] + 1.0, (1, 4))
-    rollout = Rollout(FORWARD, np.arange(n), states, np.full((n, 32), -1, dtype=np.int32), np.ones(n - 1))
+def _path(n: int, start: int = 0) -> InferenceRollout:
+    """A forward rollout over frames start..start+n-1 whose joints match the toy input, states 1.0 + frame."""
+    frames = np.arange(start, start + n)
+    states = np.tile(frames.astype(float)[:, None] + 1.0, (1, 4))
+    rollout = Rollout(FORWARD, frames, states, np.full((n, 32), -1, dtype=np.int32), np.ones(n - 1))
     return InferenceRollout(rollout, np.tile([0.0, 0.0, 1.0], (n, 52, 1)), np.zeros((n, 4, 3)),
                             np.zeros((n, 2), dtype=bool), terminated=True, nonfinite=False, causes=("object",))
 
@@ -113,3 +114,28 @@ def test_the_longest_simulated_segment_is_what_sr_f_counts():
     assert longest_simulated(res) == 18
     none = RecoveryResult(np.zeros((T, 4)), np.zeros(T, bool), np.zeros((T, 2), bool), (Segment(0, T - 1, False, FALLBACK),))
     assert longest_simulated(none) == 0
+
+
+def test_the_longest_start_is_the_largest_l_after_frame_0_when_it_beats_the_held_frames():
+    bufs = init_direction(np.zeros((T, 4)), FORWARD)
+    bufs.self_.length[0, 0] = 25  # frame 0's own search: never a later start
+    bufs.self_.length[T - 1, 2] = 99  # the last frame: nothing to track from there
+    bufs.self_.length[8, 2], bufs.self_.length[5, 1], bufs.self_.length[12, 2] = 20, 12, 20
+    assert longest_start(bufs, 19) == (8, 2)  # the largest L, the earliest frame on a tie
+    assert longest_start(bufs, 20) is None  # not more than the frames held from frame 0
+
+
+def test_a_later_piece_replaces_the_frames_from_its_start_with_one_fallback_frame_between():
+    _, _, _, _, kin = setup()
+    kin_states = np.zeros((T, 4))
+    held = path_result(_path(20), kin_states, kin, TerminationConfig())  # 0-19, then fallback
+    res = with_later_piece(held, _path(T - 12, start=12), kin_states, kin, TerminationConfig())
+    assert res.segments == (Segment(0, 10, True, CUT), Segment(11, 11, False, FALLBACK), Segment(12, T - 1, True, END))
+    assert res.simulated.tolist() == [True] * 11 + [False] + [True] * (T - 12)
+    np.testing.assert_array_equal(res.states[12:, 0], np.arange(12, T) + 1.0)
+    assert (res.states[11] == 0).all()  # the frame between keeps K
+    # a later piece that fails against the input: its frames before the failure, fallback after
+    kin.joints[25:, :, 0] = 2.0
+    res = with_later_piece(held, _path(T - 22, start=22), kin_states, kin, TerminationConfig())
+    assert res.segments == (Segment(0, 19, True, "object"), Segment(20, 21, False, FALLBACK),
+                            Segment(22, 24, True, "joints"), Segment(25, T - 1, False, FALLBACK))

@@ -9,6 +9,7 @@ import numpy as np
 from recovery_toy_tracker import ToyTracker, kinematic_states
 
 from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
+from repho.recovery.result import CUT as CUT_SHORT
 from repho.recovery.result import END, FALLBACK, KinematicCheck, Segment
 from repho.recovery.search_recovery import SearchRecovery
 from repho.task.config import TerminationConfig
@@ -237,14 +238,75 @@ def test_a_forward_search_the_run_held_is_kept_when_the_result_pass_over_new_tar
     target, so the result pass stops at 4 (no restart allowed here): the result is the held
     search, 0-29, not 0-4. With the plain toy the pass is the result as before."""
     tracker = SpoilingToy(T, noisy_forward=(NOISY_FWD,), noisy_backward=(NOISY_BWD,))
+    # the later piece from the backward states would be longer still: this test is about frame 0's
     rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(),
-                         SearchRecoveryConfig(restart_min_length=10 ** 6), seed=0)
+                         SearchRecoveryConfig(restart_min_length=10 ** 6, longest_start_first=False), seed=0)
     _, res = _run(rec, 1)
     assert not tracker.clean[1][SPOILED]
     assert rec.result_source == "held forward search" and rec.pass_longest == SPOILED
     assert res.segments == (Segment(0, NOISY_FWD - 1, True, "object"), Segment(NOISY_FWD, T - 1, False, FALLBACK))
     assert res.simulated.sum() == NOISY_FWD
     assert tracker.calls[-1] == (0, 1)  # the result pass did run, and got less far
-    plain, _ = _recovery(restart_min_length=10 ** 6)
+    plain, _ = _recovery(restart_min_length=10 ** 6, longest_start_first=False)
     _, res = _run(plain, 1)
     assert plain.result_source == "result pass" and res.segments[0] == Segment(0, T - 1, True, END)
+
+
+class CarriedToy(ToyTracker):
+    """A tracking-target write does not make a frame trackable here (two searches' paths far apart,
+    as on the real clips), but a forward search that starts from a backward search's state (the
+    toy marks those: column 2 = 1, set by ``time_reversed``) passes the noisy forward frames."""
+
+    def set_tracking_target(self, direction, frames, states, source_direction) -> None:
+        self.replaced[direction].update(int(f) for f in frames)
+
+    def time_reversed(self, states):
+        out = super().time_reversed(states)
+        out[:, 2] = 1.0
+        return out
+
+    def rollout(self, frame, state, direction, max_steps, budget_s=None, until_stuck=False):
+        if direction == 1 and state[2] == 1.0:
+            noisy = self.clean[1].copy()
+            self.clean[1][:] = True
+            try:
+                return super().rollout(frame, state, direction, max_steps, budget_s, until_stuck)
+            finally:
+                self.clean[1] = noisy
+        return super().rollout(frame, state, direction, max_steps, budget_s, until_stuck)
+
+
+def test_the_result_starts_a_later_piece_from_the_longest_buffer_state():
+    """The forward search from frame 0 stops at 29; the backward one reached frame 11 from 99. The
+    result searches forward from the backward state at 11 (L = 88, the largest) first: 11-99 one
+    piece, frames 0-9 the pass's, 10 fallback between. Without it the pass restarts after its
+    failure at 30 from the first frame with L >= L_valid,1 (31): its longest piece 31-99."""
+    far = time.monotonic() + 3600
+    rec = SearchRecovery(CarriedToy(T, (NOISY_FWD,), (NOISY_BWD,)), kinematic_states(T), RecoveryConfig.paper(),
+                         SearchRecoveryConfig(), seed=0)
+    rec.run_epoch(far)
+    res = rec.result(_kin(), TerminationConfig(), far)
+    first = NOISY_BWD + 1
+    assert rec.later_start == first
+    assert res.segments == (Segment(0, first - 2, True, CUT_SHORT), Segment(first - 1, first - 1, False, FALLBACK),
+                            Segment(first, T - 1, True, END))
+    np.testing.assert_array_equal(res.simulated, np.arange(T) != first - 1)
+    off = SearchRecovery(CarriedToy(T, (NOISY_FWD,), (NOISY_BWD,)), kinematic_states(T), RecoveryConfig.paper(),
+                         SearchRecoveryConfig(longest_start_first=False), seed=0)
+    off.run_epoch(far)
+    res = off.result(_kin(), TerminationConfig(), far)
+    assert off.later_start is None
+    assert res.segments == (Segment(0, NOISY_FWD - 1, True, "object"), Segment(NOISY_FWD, NOISY_FWD, False, FALLBACK),
+                            Segment(NOISY_FWD + 1, T - 1, True, END))
+
+
+def test_a_later_piece_shorter_than_the_pass_is_not_joined():
+    """The backward search reaches frame 90 only (L = 9 < the 30 frames from frame 0): no later
+    piece is searched, the pass is the result."""
+    far = time.monotonic() + 3600
+    tracker = CarriedToy(T, (NOISY_FWD,), (T - 11,))
+    rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(), SearchRecoveryConfig(), seed=0)
+    rec.run_epoch(far)
+    calls = len(tracker.calls)
+    rec.result(_kin(), TerminationConfig(), far)
+    assert rec.later_start is None and tracker.calls[calls] == (0, 1)

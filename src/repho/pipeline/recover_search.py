@@ -157,6 +157,7 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
         "stopped_by": stopped_by,
         "result_from": recovery.result_source,
         "result_pass_longest_segment": recovery.pass_longest,
+        "result_later_piece_from": recovery.later_start,
         "resumed_after_epoch": None if saved is None else saved.epoch,
         "budget_s": round(budget, 1),
         "fraction_simulated": res.fraction_simulated,

@@ -195,6 +195,17 @@ class SearchRecoveryConfig:
     kinematics update. Measured on the `medium` noisy plastic box 001 (7 minutes): draw 2, result
     0-111 against 0-99 without (seam at frame 79, paths 31.5 cm apart); draw 0, 0-81 either way
     (paths 70 cm apart at the seam) (docs/recovery.md, "Crossing where the forward search is stuck")."""
+    longest_start_first: bool = True
+    """The result pass first searches forward from the forward buffer's state with the largest L
+    when that L exceeds the frames the forward search from frame 0 holds (S.6 against the input),
+    then, with the time left, from frame 0 as before; the result is the two joined (the earlier
+    piece cut one frame before the later one starts, :func:`repho.recovery.result.with_later_piece`)
+    when that makes its longest piece longer, the one SR-F counts (Table S.5 lists segments that
+    start late). Such a state is one the backward search reached, written into the forward buffer
+    by the cross update with L = the frames it travelled to get there: the inference restart of
+    S.6 from the buffer's best state, taken where the forward search is stuck rather than only
+    where it failed (a search that the budget stops never fails, so it never restarts). False:
+    the result pass from frame 0 only."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the

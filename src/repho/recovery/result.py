@@ -33,6 +33,9 @@ FALLBACK = "kinematic_fallback"
 """``ended_by`` of a fallback range (it ends where simulation restarts)."""
 BUDGET = "budget"
 """``ended_by`` of a segment the time budget ended."""
+CUT = "cut_for_later_piece"
+"""``ended_by`` of a simulated segment cut short because a longer piece starts just after it
+(:func:`with_later_piece`)."""
 
 
 @dataclass(frozen=True)
@@ -48,7 +51,7 @@ class Segment:
     ended_by: str
     """What ended it: an S.6 rule (``object``, ``contact``, ``root_height``, ``joints``, several
     joined by ``+``), :data:`PHYSICS`, :data:`END`, :data:`BUDGET` (the time budget ended it),
-    ``time_limit`` (a rollout cut short without a failure), or :data:`FALLBACK`."""
+    ``time_limit`` (a rollout cut short without a failure), :data:`CUT`, or :data:`FALLBACK`."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -115,6 +118,51 @@ def restart_point(bufs: DirectionBuffers, after: int, min_length: int) -> tuple[
         return None
     t = int(later[0])
     return t, int(np.argmax(bufs.self_.length[t]))
+
+
+def longest_start(bufs: DirectionBuffers, than: int) -> tuple[int, int] | None:
+    """(frame, slot) of the forward buffer's largest L after frame 0 (the earliest on a tie), when
+    that L exceeds ``than`` frames; else None. A forward slot whose L exceeds what the forward
+    search from frame 0 holds is, in practice, a state of the backward search written by the cross
+    update (Alg. 3 line 49): its L is the frames the backward search travelled to reach it, the
+    frames a forward search from it goes over. The last frame never counts (nothing to track)."""
+    length = np.array(bufs.self_.length, copy=True)
+    length[0] = 0
+    length[-1] = 0
+    t, s = np.unravel_index(int(np.argmax(length)), length.shape)
+    return (int(t), int(s)) if length[t, s] > than else None
+
+
+def with_later_piece(res: RecoveryResult, run: InferenceRollout, kin_states: np.ndarray, kin: KinematicCheck,
+                     cfg: TerminationConfig) -> RecoveryResult:
+    """``res`` with the forward rollout ``run`` (from a frame t > 0) written over frames t on: its
+    frames before its first S.6 failure against the input simulated, fallback after them; frame
+    t - 1 is made fallback, so the two pieces stay separate segments (the state jumps between
+    them), and a simulated segment of ``res`` reaching past t - 2 is cut there (:data:`CUT`)."""
+    f = run.rollout.frames
+    if len(f) == 0 or f[0] < 1 or run.rollout.direction != FORWARD:
+        raise ValueError("with_later_piece: a forward rollout starting after frame 0 is needed")
+    t_all, start = len(kin_states), int(f[0])
+    states, simulated, contact = res.states.copy(), res.simulated.copy(), res.hand_contact.copy()
+    states[start - 1:] = kin_states[start - 1:]
+    simulated[start - 1:] = False
+    contact[start - 1:] = False
+    segments = []
+    for s in res.segments:
+        if s.start <= start - 2:
+            cut = s.simulated and s.end > start - 2
+            segments.append(Segment(s.start, min(s.end, start - 2), s.simulated, CUT if cut else s.ended_by))
+    segments.append(Segment(start - 1, start - 1, False, FALLBACK))
+    pos, rule = failure_position(run, kin, cfg)
+    good = len(f) if pos is None else pos
+    if good > 0:
+        _write_piece(states, simulated, contact, run, good)
+        ended = END if f[good - 1] == t_all - 1 else (rule or "+".join(run.causes) or BUDGET)
+        segments.append(Segment(start, int(f[good - 1]), True, ended))
+    after = start + good
+    if after <= t_all - 1:
+        segments.append(Segment(after, t_all - 1, False, FALLBACK))
+    return RecoveryResult(states, simulated, contact, tuple(_merge(segments)))
 
 
 def recover_result(

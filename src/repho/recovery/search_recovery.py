@@ -21,7 +21,10 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
   reaches the last frame and passes S.6 against the input ends the epoch and the run
   (``stop_when_whole``);
 - **result**: the forward rollout from frame 0 with restarts from buffer states, S.6 checked
-  against the input (:func:`repho.recovery.result.recover_result`), given the time left. It
+  against the input (:func:`repho.recovery.result.recover_result`), given the time left; before
+  it, with ``longest_start_first``, the forward search from the buffer's longest state when that
+  promises more frames than the search from frame 0 holds, joined to the pass's result when that
+  makes the longest piece longer. It
   searches with the cost of the last epoch, whose Eq. 10 contact table was set at that epoch's
   start: a policy's inference runs the policy as trained, with no reward, and for a search the
   cost is the policy; a table rebuilt from what the epoch stored would mark the frames whose
@@ -53,7 +56,8 @@ from repho.recovery.buffers import (BACKWARD, DIRECTIONS, FORWARD, DirectionBuff
 from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
 from repho.recovery.contact_points import contact_table
 from repho.recovery.inference import InferenceRollout
-from repho.recovery.result import KinematicCheck, RecoveryResult, longest_simulated, path_result, recover_result
+from repho.recovery.result import (KinematicCheck, RecoveryResult, longest_simulated, longest_start, path_result,
+                                   recover_result, with_later_piece)
 from repho.recovery.sampling import DirectionSampler, Starts, maybe_switch, new_sampler, sample_starts
 from repho.recovery.seam import Seam, frames_after, seam_frame
 from repho.recovery.tracker import ResumableTracker
@@ -121,6 +125,9 @@ class SearchRecovery:
         search from frame 0 the run held before the pass reached farther (empty before)."""
         self.pass_longest = 0
         """Frames of the longest simulated piece the result pass itself found (whichever was returned)."""
+        self.later_start = None
+        """Where the result's later piece starts (:attr:`SearchRecoveryConfig.longest_start_first`)
+        when :meth:`result` joined one; None otherwise."""
 
     # ------------------------------------------------------------------------------- epochs
     def run_epoch(self, deadline: float, on_phase: Callable[[str], None] | None = None) -> SearchEpoch:
@@ -353,20 +360,38 @@ class SearchRecovery:
         when the forward search from frame 0 the run held before it (made over earlier targets,
         simulated all the same) passes the input's rules over a longer piece than the pass's
         longest, that search with kinematic fallback after it instead (:attr:`result_source`): a
-        tracking-target update must not take away a path the method had found."""
-        fwd = self.bufs[FORWARD]
+        tracking-target update must not take away a path the method had found. With
+        :attr:`SearchRecoveryConfig.longest_start_first`, a later piece first (:attr:`later_start`)."""
+        fwd, kin_states = self.bufs[FORWARD], self.kin[FORWARD]
         # before the pass rewinds it; the pass keeps the contact table of the last epoch (module doc)
         held = self.tracker.held_rollout(0, FORWARD)
+        kept = None if held is None else path_result(held, kin_states, kin, termination)
+        later = self._later_piece(0 if kept is None else longest_simulated(kept), deadline)
         restart = self.schedule.restart_min_length
-        res = recover_result(self.tracker, fwd, self.kin[FORWARD], kin, termination,
+        res = recover_result(self.tracker, fwd, kin_states, kin, termination,
                              self.cfg.l_valid_1 if restart is None else restart, deadline)
         self.result_source, self.pass_longest = "result pass", longest_simulated(res)
-        if held is not None:
-            kept = path_result(held, self.kin[FORWARD], kin, termination)
-            if longest_simulated(kept) > self.pass_longest:
-                self.result_source = "held forward search"
-                return kept
+        if kept is not None and longest_simulated(kept) > self.pass_longest:
+            self.result_source, res = "held forward search", kept
+        self.later_start = None
+        if later is not None:
+            joined = with_later_piece(res, later, kin_states, kin, termination)
+            if longest_simulated(joined) > longest_simulated(res):
+                self.later_start, res = int(later.rollout.frames[0]), joined
         return res
+
+    def _later_piece(self, held: int, deadline: float | None) -> InferenceRollout | None:
+        """:attr:`SearchRecoveryConfig.longest_start_first`: the forward search from the forward
+        buffer's longest state when its L exceeds ``held`` frames (the forward search from frame 0
+        as the run holds it), given the time left; None when there is none."""
+        if not self.schedule.longest_start_first:
+            return None
+        start = longest_start(self.bufs[FORWARD], held)
+        if start is None:
+            return None
+        t, s = start
+        left = None if deadline is None else max(deadline - time.monotonic(), 0.0)
+        return self.tracker.rollout(t, self.bufs[FORWARD].self_.state[t, s], FORWARD, self.num_frames, left)
 
     def summary(self) -> dict[str, object]:
         """Buffer facts per direction, for result.json."""
