@@ -310,3 +310,50 @@ def test_a_later_piece_shorter_than_the_pass_is_not_joined():
     calls = len(tracker.calls)
     rec.result(_kin(), TerminationConfig(), far)
     assert rec.later_start is None and tracker.calls[calls] == (0, 1)
+
+
+class StuckToy(ToyTracker):
+    """A search stops, not given up, on the frame before its direction's hard frame the first
+    ``times[d]`` times it gets there (a backtrack, or a time share ended while it was stuck there),
+    and passes it after that."""
+
+    def __init__(self, num_frames: int, hard: dict[int, int], times: dict[int, int]):
+        super().__init__(num_frames)
+        self.hard, self.times = hard, dict(times)
+
+    def rollout(self, frame, state, direction, max_steps, budget_s=None, until_stuck=False):
+        ahead = (self.hard[direction] - frame) * direction
+        if self.times[direction] > 0 and 0 < ahead <= max_steps:
+            self.times[direction] -= 1
+            max_steps = ahead - 1
+        return super().rollout(frame, state, direction, max_steps, budget_s, until_stuck)
+
+
+def test_a_backward_search_stuck_short_of_the_forward_one_yields_the_epoch_to_it():
+    """The forward search is stuck at 39 (twice: its share, then its first backtrack); the
+    backward one is stuck at 91 after 8 frames, short of it: the forward search goes on with the
+    epoch's time, passes 40 and the run is whole. Without the rule the backward search keeps its
+    share and the forward search stays at 39."""
+    kin = kinematic_states(T)
+    rec = SearchRecovery(StuckToy(T, {1: 40, -1: 90}, {1: 2, -1: 1}), kin, RecoveryConfig.paper(),
+                         SearchRecoveryConfig(), seed=0, passes=lambda run: True)
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert report.events[:4] == ["forward: 0 -> 39 (stopped: time share or max_rollout_frames)",
+                                 "backward: stuck at 91 after 8 frames, short of the forward search: the forward "
+                                 "search goes on with the epoch's time",
+                                 f"forward: 0 -> {T - 1} (ended)",
+                                 "forward: the search from frame 0 reached the last frame, every S.6 rule held "
+                                 "against the input: the result is whole, the run ends"]
+    assert report.whole and rec.bufs[1].self_.length[0].max() == T - 1
+    rec = SearchRecovery(StuckToy(T, {1: 40, -1: 90}, {1: 2, -1: 1}), kin, RecoveryConfig.paper(),
+                         SearchRecoveryConfig(short_backward_yields=False), seed=0, passes=lambda run: True)
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert not report.whole and report.events[1] == "backward: 99 -> 91 (stopped: time share or max_rollout_frames)"
+
+
+def test_a_backward_search_past_the_forward_one_keeps_its_share_at_a_backtrack():
+    """Stuck at 31 after 68 frames, past the forward search's 39: it goes on with its share."""
+    rec = SearchRecovery(StuckToy(T, {1: 40, -1: 30}, {1: 2, -1: 1}), kinematic_states(T), RecoveryConfig.paper(),
+                         SearchRecoveryConfig(), seed=0)
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert report.events[1] == "backward: 99 -> 0 (ended)"

@@ -195,6 +195,16 @@ class SearchRecoveryConfig:
     kinematics update. Measured on the `medium` noisy plastic box 001 (7 minutes): draw 2, result
     0-111 against 0-99 without (seam at frame 79, paths 31.5 cm apart); draw 0, 0-81 either way
     (paths 70 cm apart at the seam) (docs/recovery.md, "Crossing where the forward search is stuck")."""
+    short_backward_yields: bool = True
+    """Within an epoch whose forward search stopped stuck on its way (not ended, not given up), a
+    backward search that comes to a backtrack before its time share ends, having travelled fewer
+    frames than the forward search and not reached the frame that search stopped at, stops there
+    and the forward search goes on with the rest of the epoch's time. Such a backward piece helps
+    the result neither as a longer piece (``longest_start_first``) nor to cross over
+    (``cross_at_stuck``), while the forward search's backtracks often pass its hard frames (the
+    baseline's forward search, alone for 7 minutes, went on from the recovery's stuck frame 69 to
+    96 on the `medium` noisy plastic box 000 of noise draw 0, while the recovery's backward search
+    went 142 -> 124 and was stuck). False: the backward search keeps its share."""
     longest_start_first: bool = True
     """The result pass first searches forward from the forward buffer's state with the largest L
     when that L exceeds the frames the forward search from frame 0 holds (S.6 against the input),

@@ -136,6 +136,8 @@ class SearchRecovery:
         self.epoch += 1
         report = SearchEpoch(self.epoch, 0.0)
         tally: Counter[str] = Counter()
+        forward: tuple[int, np.ndarray, InferenceRollout] | None = None
+        """The epoch's last forward search: (start frame, start state, its rollout)."""
         for i, d in enumerate(self.directions):
             name = direction_name(d)
             bufs, sampler = self.bufs[d], self.samplers[d]
@@ -153,18 +155,22 @@ class SearchRecovery:
                 if left <= 0:
                     break
                 frame = int(starts.frames[k])
-                run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(), left)
+                short = d == BACKWARD and self._may_yield(forward)
+                run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(), left, until_stuck=short)
+                if short and self._yielded(run, share):
+                    if self._short_of(run, forward[2]):
+                        run = self._yield_to_forward(run, forward, deadline, report, tally)
+                    else:  # of use already: on with its share
+                        run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(),
+                                                   max(share - time.monotonic(), 0.0))
                 if d == FORWARD and self.schedule.forward_first and self._on_its_way(run):
                     # cut by its share on its way: on with the epoch's time until it is stuck
                     run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(),
                                                max(deadline - time.monotonic(), 0.0), until_stuck=True)
-                every_frame = sampler.adaptive or self.schedule.store_passed_frames
-                stats = intra_update(bufs, run.rollout, self.cfg, every_frame, self.epoch, self.kin[d])
-                tally[f"{name}/rollouts"] += 1
-                tally[f"{name}/frames"] += run.rollout.steps
-                tally[f"{name}/self_writes"] += stats.self_writes
-                tally[f"{name}/cross_writes"] += stats.cross_writes
+                self._store(d, run, tally)
                 report.events.append(f"{name}: {frame} -> {run.rollout.t_end} ({self._ending(run)})")
+                if d == FORWARD:
+                    forward = (frame, starts.states[k], run)
                 if d == FORWARD and self._whole(frame, run):
                     report.whole = True
                     report.events.append("forward: the search from frame 0 reached the last frame, every S.6 rule "
@@ -198,6 +204,53 @@ class SearchRecovery:
         report.counts = dict(tally)
         report.seconds = time.monotonic() - t0
         return report
+
+    def _store(self, d: int, run: InferenceRollout, tally: Counter[str]) -> None:
+        """Alg. 2 lines 23-39 on what ``run`` (of direction ``d``) passed, counted in ``tally``."""
+        every_frame = self.samplers[d].adaptive or self.schedule.store_passed_frames
+        stats = intra_update(self.bufs[d], run.rollout, self.cfg, every_frame, self.epoch, self.kin[d])
+        name = direction_name(d)
+        tally[f"{name}/rollouts"] += 1
+        tally[f"{name}/frames"] += run.rollout.steps
+        tally[f"{name}/self_writes"] += stats.self_writes
+        tally[f"{name}/cross_writes"] += stats.cross_writes
+
+    def _may_yield(self, forward: tuple[int, np.ndarray, InferenceRollout] | None) -> bool:
+        """:attr:`SearchRecoveryConfig.short_backward_yields` applies: the epoch's forward search
+        stopped on its way, stuck (not ended, not given up)."""
+        return (self.schedule.short_backward_yields and forward is not None and not forward[2].terminated
+                and forward[2].rollout.t_end != self.num_frames - 1)
+
+    def _yielded(self, run: InferenceRollout, share: float) -> bool:
+        """A search asked to stop at its next backtrack stopped before its time share ended,
+        neither at its last frame nor given up: it came to a backtrack."""
+        last = self.num_frames - 1 if run.rollout.direction == FORWARD else 0
+        return (not run.terminated and run.rollout.t_end != last and run.rollout.steps < self._max_steps()
+                and time.monotonic() < share)
+
+    @staticmethod
+    def _short_of(run: InferenceRollout, forward: InferenceRollout) -> bool:
+        """A backward search that travelled fewer frames than the forward one and has not reached
+        the frame the forward one stopped at: its piece is of no use to the result yet, neither as
+        a longer piece (:attr:`SearchRecoveryConfig.longest_start_first`) nor to cross over."""
+        return run.rollout.steps < forward.rollout.steps and run.rollout.t_end > forward.rollout.t_end
+
+    def _yield_to_forward(self, run: InferenceRollout, forward: tuple[int, np.ndarray, InferenceRollout],
+                          deadline: float, report: SearchEpoch, tally: Counter[str]) -> InferenceRollout:
+        """:attr:`SearchRecoveryConfig.short_backward_yields`: the epoch's forward search goes on
+        with the epoch's time left, its frames stored; then the backward search ``run`` (stopped at
+        its backtrack) as it stands, which the caller stores."""
+        frame, state, _ = forward
+        report.events.append(f"backward: stuck at {run.rollout.t_end} after {run.rollout.steps} frames, short of "
+                             "the forward search: the forward search goes on with the epoch's time")
+        more = self.tracker.rollout(frame, state, FORWARD, self._max_steps(), max(deadline - time.monotonic(), 0.0))
+        self._store(FORWARD, more, tally)
+        report.events.append(f"forward: {frame} -> {more.rollout.t_end} ({self._ending(more)})")
+        if self._whole(frame, more):
+            report.whole = True
+            report.events.append("forward: the search from frame 0 reached the last frame, every S.6 rule "
+                                 "held against the input: the result is whole, the run ends")
+        return run
 
     def _crossing_on(self) -> bool:
         return self.schedule.cross_at_stuck and not self.cfg.forward_only and self.cfg.kinematic_update
