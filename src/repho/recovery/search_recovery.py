@@ -17,7 +17,9 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
   opponent's passed gets the opponent's states as targets from their seam on
   (:mod:`repho.recovery.seam`); within an
   epoch each direction gets an equal share of the time left, except that a forward search the
-  share stops on its way goes on until it is stuck (``forward_first``); a forward search from frame 0 that
+  share stops on its way goes on until it is stuck (``forward_first``), and a backward search that
+  is stuck short of it, of no use to the result yet, hands it the rest of the epoch
+  (``short_backward_yields``); a forward search from frame 0 that
   reaches the last frame and passes S.6 against the input ends the epoch and the run
   (``stop_when_whole``);
 - **result**: the forward rollout from frame 0 with restarts from buffer states, S.6 checked
@@ -136,8 +138,7 @@ class SearchRecovery:
         self.epoch += 1
         report = SearchEpoch(self.epoch, 0.0)
         tally: Counter[str] = Counter()
-        forward: tuple[int, np.ndarray, InferenceRollout] | None = None
-        """The epoch's last forward search: (start frame, start state, its rollout)."""
+        forward: tuple[int, np.ndarray, InferenceRollout] | None = None  # (frame, state, rollout) of its last search
         for i, d in enumerate(self.directions):
             name = direction_name(d)
             bufs, sampler = self.bufs[d], self.samplers[d]
