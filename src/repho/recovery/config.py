@@ -204,7 +204,8 @@ class SearchRecoveryConfig:
     (``cross_at_stuck``), while the forward search's backtracks often pass its hard frames (the
     baseline's forward search, alone for 7 minutes, went on from the recovery's stuck frame 69 to
     96 on the `medium` noisy plastic box 000 of noise draw 0, while the recovery's backward search
-    went 142 -> 124 and was stuck). False: the backward search keeps its share."""
+    went 142 -> 124 and was stuck; with this rule the recovery's result there is 0-96 too, against
+    0-72 without; docs/recovery.md). False: the backward search keeps its share."""
     longest_start_first: bool = True
     """The result pass first searches forward from the forward buffer's state with the largest L
     when that L exceeds the frames the forward search from frame 0 holds (S.6 against the input),
@@ -214,8 +215,11 @@ class SearchRecoveryConfig:
     start late). Such a state is one the backward search reached, written into the forward buffer
     by the cross update with L = the frames it travelled to get there: the inference restart of
     S.6 from the buffer's best state, taken where the forward search is stuck rather than only
-    where it failed (a search that the budget stops never fails, so it never restarts). False:
-    the result pass from frame 0 only."""
+    where it failed (a search that the budget stops never fails, so it never restarts). On the
+    `medium` noisy wood chair (7 minutes) the result's counted segment became 171-267 and 186-267
+    (noise draws 0 and 1, the later piece reaching the last frame) against 0-27 and 0-45 without
+    (docs/recovery.md, "The result starts where the buffers promise most"). False: the result
+    pass from frame 0 only."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the
