@@ -5,7 +5,10 @@ rollouts (:class:`repho.recovery.search_tracker.SearchTracker`), then the result
 budget (``--budget-minutes``, else ``search_recovery.seconds_per_frame`` x frames) is split: an
 epoch starts only while the time left exceeds the result pass's reserve (:func:`result_reserve`)
 plus the last epoch's duration, the result pass gets the rest (after a tracking-target update it
-searches the whole clip again, so it must fit).
+searches the whole clip again, so it must fit). When the budget ended the epochs and the pass left
+time (``search_recovery.epochs_after_result``), epochs run in a share of it (:func:`epoch_deadline`),
+then another pass in the rest, until no epoch fits; the result is the best pass by the input's
+rules (:func:`best_pass`).
 
 Outputs in the run folder (besides config.json and run.json):
 
@@ -50,7 +53,8 @@ from repho.pipeline.track import TrackProblem, build_track_problem
 from repho.presets import RunConfig
 from repho.recovery.buffers import to_arrays
 from repho.recovery.plots import close_figure, length_heatmap
-from repho.recovery.result import RecoveryResult, failure_position, merge_fallback
+from repho.recovery.result import KinematicCheck, RecoveryResult, failure_position, longest_simulated, merge_fallback
+from repho.recovery.config import SearchRecoveryConfig
 from repho.recovery.search_recovery import Phase, SearchEpoch, SearchRecovery
 from repho.recovery.search_tracker import SearchTracker
 from repho.sim.config import RenderConfig
@@ -78,6 +82,21 @@ def result_reserve(budget_s: float, seconds_per_frame: float | None, num_frames:
     if seconds_per_frame is None:
         return budget_s / 3
     return RESULT_MARGIN * seconds_per_frame * num_frames
+
+
+def epoch_deadline(now: float, deadline: float, budget_s: float, seconds_per_frame: float | None, num_frames: int,
+                   last_epoch_s: float, last_pass_s: float | None, after: SearchRecoveryConfig) -> float | None:
+    """When the next epoch must end (monotonic s), None when none fits (module doc). Before any
+    result pass: :func:`result_reserve` before ``deadline``, if the last epoch's duration fits
+    before that. After one (``last_pass_s``): the share ``after.after_result_epoch_share`` of the
+    time left less :data:`RESULT_MARGIN` x that pass's duration, if that is at least
+    ``after.min_epoch_after_result_s``; the rest is the next pass's, which may have to search
+    where the epochs' states now promise a longer piece."""
+    if last_pass_s is None:
+        end = deadline - result_reserve(budget_s, seconds_per_frame, num_frames)
+        return end if now + last_epoch_s < end else None
+    share = (deadline - now - RESULT_MARGIN * last_pass_s) * after.after_result_epoch_share
+    return now + share if share >= after.min_epoch_after_result_s else None
 
 
 def default_budget_s(cfg: RunConfig, num_frames: int) -> float:
@@ -128,24 +147,34 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
                                   lambda run: failure_position(run, check, cfg.task.termination)[0] is None)
         if saved is not None:
             recovery.load_state_arrays(saved.arrays, str(folder.search_checkpoint))
-        stopped_by = "max_epochs"
-        while recovery.epoch < cfg.search_recovery.max_epochs:
+        passes: list[ResultPass] = []
+        while True:
+            stopped_by = "max_epochs"
+            while recovery.epoch < cfg.search_recovery.max_epochs:
+                if recovery.whole:
+                    break
+                explore_deadline = epoch_deadline(time.monotonic(), deadline, budget, tracker.stats.seconds_per_frame,
+                                                  t_all, progress.last_epoch_s,
+                                                  passes[-1].seconds if passes else None, cfg.search_recovery)
+                if explore_deadline is None:
+                    stopped_by = "budget"
+                    break
+                report = _epoch(recovery, explore_deadline, phase, folder)
+                progress.last_epoch_s = report.seconds
+                progress.log.append({"epoch": report.epoch, "seconds": round(report.seconds, 2),
+                                     "counts": report.counts, "events": report.events})
+                progress.elapsed_s = time.monotonic() - t0
+                save_search_checkpoint(folder.search_checkpoint, recovery, progress, fingerprint)
             if recovery.whole:
+                stopped_by = "whole"
+            if passes and passes[-1].after_epoch == recovery.epoch:
                 break
-            explore_deadline = deadline - result_reserve(budget, tracker.stats.seconds_per_frame, t_all)
-            if time.monotonic() + progress.last_epoch_s >= explore_deadline:
-                stopped_by = "budget"
+            phase("result")
+            passes.append(_result_pass(recovery, check, cfg, deadline))
+            if stopped_by != "budget" or not cfg.search_recovery.epochs_after_result:
                 break
-            report = _epoch(recovery, explore_deadline, phase, folder)
-            progress.last_epoch_s = report.seconds
-            progress.log.append({"epoch": report.epoch, "seconds": round(report.seconds, 2),
-                                 "counts": report.counts, "events": report.events})
-            progress.elapsed_s = time.monotonic() - t0
-            save_search_checkpoint(folder.search_checkpoint, recovery, progress, fingerprint)
-        if recovery.whole:
-            stopped_by = "whole"
-        phase("result")
-        res = recovery.result(check, cfg.task.termination, deadline)
+        kept = best_pass(passes)
+        res = kept.result
     finally:
         backend.close()
     outputs = write_outputs(folder.root, problem, recovery, res, progress.log, render)
@@ -155,9 +184,11 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
         "tracker": "sampling",
         "epochs": recovery.epoch,
         "stopped_by": stopped_by,
-        "result_from": recovery.result_source,
-        "result_pass_longest_segment": recovery.pass_longest,
-        "result_later_piece_from": recovery.later_start,
+        "result_from": kept.source,
+        "result_pass_longest_segment": kept.pass_longest,
+        "result_later_piece_from": kept.later_start,
+        "result_passes": [p.to_json() for p in passes],
+        "result_kept_pass": passes.index(kept) + 1,
         "resumed_after_epoch": None if saved is None else saved.epoch,
         "budget_s": round(budget, 1),
         "fraction_simulated": res.fraction_simulated,
@@ -171,6 +202,44 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
     }
     write_result(folder, summary)
     return summary
+
+
+@dataclasses.dataclass(frozen=True)
+class ResultPass:
+    """One result pass of the run and what it returned."""
+
+    after_epoch: int
+    """Epochs completed before it."""
+    result: RecoveryResult
+    """The sequence it returned."""
+    source: str
+    """:attr:`SearchRecovery.result_source` of the pass."""
+    pass_longest: int
+    """:attr:`SearchRecovery.pass_longest` of the pass."""
+    later_start: int | None
+    """:attr:`SearchRecovery.later_start` of the pass."""
+    seconds: float
+    """Its wall time."""
+
+    def to_json(self) -> dict[str, Any]:
+        """Its entry of result.json's ``result_passes``."""
+        return {"after_epoch": self.after_epoch, "longest_segment": longest_simulated(self.result),
+                "fraction_simulated": self.result.fraction_simulated, "seconds": round(self.seconds, 1)}
+
+
+def _result_pass(recovery: SearchRecovery, check: KinematicCheck, cfg: RunConfig, deadline: float) -> ResultPass:
+    """The result pass now, its searches given the time left before ``deadline``."""
+    started = time.monotonic()
+    res = recovery.result(check, cfg.task.termination, deadline)
+    return ResultPass(recovery.epoch, res, recovery.result_source, recovery.pass_longest, recovery.later_start,
+                      time.monotonic() - started)
+
+
+def best_pass(passes: list[ResultPass]) -> ResultPass:
+    """The pass whose longest simulated piece is longest (the one SR-F counts), then the one
+    simulating most frames, then the later one (``search_recovery.epochs_after_result``); judged
+    against the input only."""
+    return max(reversed(passes), key=lambda p: (longest_simulated(p.result), p.result.fraction_simulated))
 
 
 def resume_point(folder: RunFolder, fingerprint: Fingerprint) -> SearchCheckpoint | None:

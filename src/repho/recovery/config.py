@@ -220,6 +220,28 @@ class SearchRecoveryConfig:
     (noise draws 0 and 1, the later piece reaching the last frame) against 0-27 and 0-45 without
     (docs/recovery.md, "The result starts where the buffers promise most"). False: the result
     pass from frame 0 only."""
+    epochs_after_result: bool = True
+    """When the budget ended the epochs and the result pass leaves time (it reuses what the
+    searches hold, so it often takes seconds where its reserve was minutes), more epochs run in a
+    share of that time (:attr:`after_result_epoch_share`), then another result pass in the rest,
+    until no epoch fits; the result is the pass whose longest simulated piece is longest (then the
+    one simulating most frames, then the later), judged against the input as S.6 does, so no
+    ground truth chooses it. Before it, the reserve for a pass over the whole clip at the measured
+    search time per frame left every budgeted run at one epoch, so Alg. 2's adaptive sampling never
+    ran, and on the demo 172 s of its 540 were spent on nothing (its one epoch ended at 360 s, its
+    pass took 14 s; docs/recovery.md, "Epochs after the result pass"). False: one result pass
+    after the epochs."""
+    after_result_epoch_share: float = 0.5
+    """Share of the time left after a result pass (less the next pass's margin,
+    :data:`repho.pipeline.recover_search.RESULT_MARGIN` x that pass's duration) that the epochs
+    after it get; the next pass gets the rest. A pass that took seconds because nothing new had
+    been found can take minutes after epochs that found more: on the demo, a second epoch given
+    all the time left took the backward search 253 -> 193 and left the pass none to search the
+    later piece those states promised."""
+    min_epoch_after_result_s: float = 60.0
+    """Epochs after a result pass start only when their share is at least this many seconds: a
+    search needs about 1-3 s per frame on one core, so less would not carry either direction's
+    search past a few windows."""
     seconds_per_frame: float = 2.8
     """Default wall budget per frame of the clip when no budget is given (300 frames: 14 min):
     a forward and a backward search of about 1.2 s per frame each (the noisy largebox clip on the
@@ -233,6 +255,9 @@ class SearchRecoveryConfig:
         for name in ("rollouts_per_epoch", "traverse_rsi_epochs", "cross_period", "track_period"):
             if getattr(self, name) < 1:
                 raise RephoError(f"SearchRecoveryConfig: {name}: must be >= 1, got {getattr(self, name)}")
+        if self.min_epoch_after_result_s < 0 or not 0 < self.after_result_epoch_share < 1:
+            raise RephoError("SearchRecoveryConfig: min_epoch_after_result_s >= 0 and 0 < after_result_epoch_share < 1 "
+                             f"required, got {self.min_epoch_after_result_s} and {self.after_result_epoch_share}")
         if self.max_rollout_frames < 0 or self.min_valid_slots < 0 or self.seconds_per_frame <= 0:
             raise RephoError("SearchRecoveryConfig: max_rollout_frames and min_valid_slots >= 0, "
                              "seconds_per_frame > 0 required")
