@@ -172,11 +172,9 @@ class SearchRecovery:
                 report.events.append(f"{name}: {frame} -> {run.rollout.t_end} ({self._ending(run)})")
                 if d == FORWARD:
                     forward = (frame, starts.states[k], run)
-                if d == FORWARD and self._whole(frame, run):
-                    report.whole = True
-                    report.events.append("forward: the search from frame 0 reached the last frame, every S.6 rule "
-                                         "held against the input: the result is whole, the run ends")
-                    break
+                    self._mark_whole(frame, run, report)
+                    if report.whole:
+                        break
             if report.whole:
                 self.whole = True
                 report.counts = dict(tally)
@@ -247,11 +245,15 @@ class SearchRecovery:
         more = self.tracker.rollout(frame, state, FORWARD, self._max_steps(), max(deadline - time.monotonic(), 0.0))
         self._store(FORWARD, more, tally)
         report.events.append(f"forward: {frame} -> {more.rollout.t_end} ({self._ending(more)})")
-        if self._whole(frame, more):
+        self._mark_whole(frame, more, report)
+        return run
+
+    def _mark_whole(self, frame: int, run: InferenceRollout, report: SearchEpoch) -> None:
+        """The epoch's report says the result is whole when the forward ``run`` from ``frame`` is."""
+        if self._whole(frame, run):
             report.whole = True
             report.events.append("forward: the search from frame 0 reached the last frame, every S.6 rule "
                                  "held against the input: the result is whole, the run ends")
-        return run
 
     def _crossing_on(self) -> bool:
         return self.schedule.cross_at_stuck and not self.cfg.forward_only and self.cfg.kinematic_update
