@@ -52,9 +52,9 @@ from repho.pipeline.search_checkpoint import (Fingerprint, RunProgress, SearchCh
 from repho.pipeline.track import TrackProblem, build_track_problem
 from repho.presets import RunConfig
 from repho.recovery.buffers import to_arrays
+from repho.recovery.config import SearchRecoveryConfig
 from repho.recovery.plots import close_figure, length_heatmap
 from repho.recovery.result import KinematicCheck, RecoveryResult, failure_position, longest_simulated, merge_fallback
-from repho.recovery.config import SearchRecoveryConfig
 from repho.recovery.search_recovery import Phase, SearchEpoch, SearchRecovery
 from repho.recovery.search_tracker import SearchTracker
 from repho.sim.config import RenderConfig
@@ -204,9 +204,9 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
     return summary
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class ResultPass:
-    """One result pass of the run and what it returned."""
+    """One result pass of the run and what it returned (compared by identity, as its result is)."""
 
     after_epoch: int
     """Epochs completed before it."""
