@@ -11,11 +11,13 @@ from repho.sim.state import (
     STATE_SPEC,
     StateLayout,
     angular_velocity_local,
+    fit_window,
     linear_velocity,
     pose_from_qpos,
     reference_qpos,
     reference_states,
     sequence_from_states,
+    smoothed_rate,
 )
 from sim_fixtures import example_scene, example_sequence
 
@@ -119,3 +121,39 @@ def test_reference_velocities_of_a_constant_twist():
     mujoco.mj_objectVelocity(scene.model, data, mujoco.mjtObj.mjOBJ_XBODY, scene.object_body, vel, 0)
     np.testing.assert_allclose(vel[3:], v, atol=1e-9)
     np.testing.assert_allclose(vel[:3], rot[2] @ w_body, atol=1e-9)
+
+
+def test_fit_window_is_odd_and_fits_the_clip():
+    assert fit_window(9, 100) == 9
+    assert fit_window(8, 100) == 7
+    assert fit_window(9, 6) == 5
+    assert fit_window(9, 2) == 1 and fit_window(1, 100) == 1
+
+
+def test_fitted_rates_are_exact_on_a_quadratic_and_central_differences_for_a_window_of_one():
+    dt = 1 / 30
+    t = np.arange(20) * dt
+    x = np.stack([1.0 + 2.0 * t - 3.0 * t ** 2, 0.5 * t], axis=1)
+    np.testing.assert_allclose(smoothed_rate(x, dt, 9), np.stack([2.0 - 6.0 * t, 0.5 + 0 * t], axis=1), atol=1e-9)
+    np.testing.assert_array_equal(smoothed_rate(x, dt, 1), linear_velocity(x, dt))
+
+
+def test_fitted_rates_keep_per_frame_jitter_out_of_the_velocity():
+    """1 cm of per-frame jitter (the medium noise model's pelvis) on a body moving at 0.5 m/s:
+    central differences are off by ~0.2 m/s (the one-sided first frame, a start state's, by ~0.4),
+    the 9-frame fit by a fifth of that."""
+    dt, rng = 1 / 30, np.random.default_rng(0)
+    t = np.arange(300) * dt
+    x = (0.5 * t + rng.normal(0.0, 0.01, t.shape))[:, None]
+    central = np.sqrt(((linear_velocity(x, dt) - 0.5) ** 2).mean())
+    fitted = np.sqrt(((smoothed_rate(x, dt, 9) - 0.5) ** 2).mean())
+    assert central > 0.15 and fitted < 0.3 * central
+
+
+def test_reference_states_with_a_velocity_window_fit_the_hinge_rates():
+    lay, seq = _layout(), example_sequence()
+    sub = seq.slice(0, 30)
+    plain, fitted = reference_states(sub, lay), reference_states(sub, lay, velocity_window=9)
+    np.testing.assert_array_equal(plain.qpos, fitted.qpos)
+    np.testing.assert_allclose(fitted.qvel[:, lay.hinge_dof], smoothed_rate(plain.hinges, 1 / seq.fps, 9), atol=1e-12)
+    assert not np.allclose(plain.qvel, fitted.qvel)

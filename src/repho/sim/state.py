@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
+from scipy.signal import savgol_filter
 
 from repho.data.rotations import (
     axis_angle_to_matrix,
@@ -200,17 +201,48 @@ def reference_qpos(seq: HOISequence, layout: StateLayout, hinges: np.ndarray) ->
     return qpos
 
 
-def reference_qvel(seq: HOISequence, layout: StateLayout, hinges: np.ndarray) -> np.ndarray:
-    """(T, nv) finite-difference velocities of the reference (free joints as MuJoCo defines them)."""
+def fit_window(window: int, frames: int) -> int:
+    """The odd Savitzky-Golay window actually used: ``window`` made odd (one less), at most the
+    odd number of frames there are; below 3 it is 1 (central differences)."""
+    w = min(window, frames)
+    w = w if w % 2 == 1 else w - 1
+    return w if w >= 3 else 1
+
+
+def smoothed(x: np.ndarray, window: int) -> np.ndarray:
+    """(T, ...) -> (T, ...) a local quadratic fit over ``window`` frames (Savitzky-Golay), the ends
+    fitted to the first and last window; unchanged for a window of 1."""
+    w = fit_window(window, x.shape[0])
+    if w == 1:
+        return np.asarray(x, dtype=np.float64)
+    return savgol_filter(np.asarray(x, dtype=np.float64), w, 2, axis=0, mode="interp")
+
+
+def smoothed_rate(x: np.ndarray, dt: float, window: int) -> np.ndarray:
+    """(T, ...) samples every ``dt`` -> (T, ...) rates: the derivative of a local quadratic fit over
+    ``window`` frames (Savitzky-Golay), or :func:`linear_velocity` for a window of 1."""
+    w = fit_window(window, x.shape[0])
+    if w == 1:
+        return linear_velocity(x, dt)
+    return savgol_filter(np.asarray(x, dtype=np.float64), w, 2, deriv=1, delta=dt, axis=0, mode="interp")
+
+
+def reference_qvel(seq: HOISequence, layout: StateLayout, hinges: np.ndarray, window: int = 1) -> np.ndarray:
+    """(T, nv) velocities of the reference (free joints as MuJoCo defines them): central
+    differences for ``window`` 1, else the rates of a local quadratic fit over ``window`` frames
+    (:func:`smoothed_rate`; the angular velocities are smoothed by the same fit), so that a
+    reconstruction's per-frame jitter does not become a start state's velocity
+    (:attr:`repho.task.config.TaskConfig.state_velocity_window`). Hinge angles are unwrapped
+    first (a hinge passing +-pi is not a full turn in one frame)."""
     dt = 1.0 / seq.fps
     qvel = np.zeros((seq.num_frames, layout.nv))
     r = layout.root_dof
-    qvel[:, r : r + 3] = linear_velocity(seq.root_pos, dt)
-    qvel[:, r + 3 : r + 6] = angular_velocity_local(axis_angle_to_matrix(seq.joint_rot[:, 0]), dt)
-    qvel[:, layout.hinge_dof] = linear_velocity(hinges, dt)
+    qvel[:, r : r + 3] = smoothed_rate(seq.root_pos, dt, window)
+    qvel[:, r + 3 : r + 6] = smoothed(angular_velocity_local(axis_angle_to_matrix(seq.joint_rot[:, 0]), dt), window)
+    qvel[:, layout.hinge_dof] = smoothed_rate(np.unwrap(hinges, axis=0), dt, window)
     o = layout.object_dof
-    qvel[:, o : o + 3] = linear_velocity(seq.object_pos, dt)
-    qvel[:, o + 3 : o + 6] = angular_velocity_local(seq.object_rot, dt)
+    qvel[:, o : o + 3] = smoothed_rate(seq.object_pos, dt, window)
+    qvel[:, o + 3 : o + 6] = smoothed(angular_velocity_local(seq.object_rot, dt), window)
     return qvel
 
 
@@ -222,11 +254,13 @@ def states_from_qpos_qvel(layout: StateLayout, qpos: np.ndarray, qvel: np.ndarra
     return states
 
 
-def reference_states(seq: HOISequence, layout: StateLayout, first: np.ndarray | None = None) -> ReferenceStates:
-    """Every frame of ``seq`` as simulator quantities (S.1); ``first`` as in :func:`reference_hinges`."""
+def reference_states(seq: HOISequence, layout: StateLayout, first: np.ndarray | None = None,
+                     velocity_window: int = 1) -> ReferenceStates:
+    """Every frame of ``seq`` as simulator quantities (S.1); ``first`` as in :func:`reference_hinges`,
+    ``velocity_window`` as in :func:`reference_qvel`."""
     hinges = reference_hinges(seq, first)
     qpos = reference_qpos(seq, layout, hinges)
-    qvel = reference_qvel(seq, layout, hinges)
+    qvel = reference_qvel(seq, layout, hinges, velocity_window)
     return ReferenceStates(hinges=hinges, qpos=qpos, qvel=qvel, states=states_from_qpos_qvel(layout, qpos, qvel))
 
 

@@ -184,11 +184,26 @@ class TaskConfig:
     when contact points are taken from a simulated state."""
     distance_field: DistanceFieldConfig = dataclasses.field(default_factory=DistanceFieldConfig)
     """The precomputed object distance field giving the per-joint distances d of Eq. 11."""
+    state_velocity_window: int = 9
+    """Frames (odd) of the local quadratic fit whose rates are the velocities of the reference's
+    kinematic states (:func:`repho.sim.state.reference_qvel`): the start states of RSI, of the
+    recovery's buffers and of the sampling tracker; 1: central differences of neighbouring frames.
+    9 (0.3 s at 30 fps): a reconstruction's per-frame jitter is not a start velocity. On the
+    ``medium`` noisy sub2_woodchair_000 (noise seed 2, the benchmark's first draw) central
+    differences start the root at 1.04 m/s sideways (the input's pelvis jumps 3.5 cm from frame 0
+    to 1; the fit: 0.05 m/s), the body is thrown off its feet and ``repho track`` reached frame 19
+    of 268 in 5 minutes with 15 backtracks; with the fit, frame 72 (the run's --max-frames) in 89 s
+    with none (docs/tracking.md, "Start velocities from a fit")."""
     torch_threads: int = 1
     """Torch intra-op threads while the env steps or resets (restored afterwards; 0 = leave torch's
     setting alone). 1 because the env's tensors are small (E x 52 x 3) and on 2 cores extra torch
     threads fight the physics worker threads: measured at 256 envs on a busy 2-core machine, env /
     raw-physics throughput 0.71 with 1 thread, 0.21 with 2."""
+
+    def __post_init__(self) -> None:
+        if self.state_velocity_window < 1:
+            raise RephoError(f"task config: state_velocity_window: {self.state_velocity_window} must be >= 1 "
+                             "(1: central differences)")
 
     @classmethod
     def paper(cls) -> TaskConfig:

@@ -325,7 +325,7 @@ def build_reference(seq: HOISequence, scene: Scene, cfg: TaskConfig, device: str
     the sequence or, when absent, from its hand joints (:func:`reference_contact`).
     """
     layout = StateLayout.from_scene(scene)
-    ref_states = reference_states(seq, layout)
+    ref_states = reference_states(seq, layout, velocity_window=cfg.state_velocity_window)
     targets, joints = forward_targets(seq, ref_states.hinges)
     contact, notes = reference_contact(seq, joints)
     points = sample_object_points(seq, cfg.num_object_points, cfg.object_points_seed)
