@@ -43,7 +43,8 @@ def _terms(sim, ref, contact=None, root_vel=None, paired=None, points=None):
     hc = ref.contact.clone() if contact is None else contact
     paired = torch.zeros(e, 32, 3) if paired is None else paired
     points = torch.full((e, 32), -1, dtype=torch.long) if points is None else points
-    return C.state_terms(sim, ref, rv, torch.zeros(e, 3), hc, torch.zeros(e, 153), torch.ones(52), paired, points)
+    return C.state_terms(sim, ref, rv, torch.zeros(e, 3), hc, torch.zeros(e, 153), torch.ones(52), paired, points,
+                         CostConfig())
 
 
 def test_every_term_is_zero_on_the_reference_state():

@@ -188,7 +188,7 @@ class CandidateSimulator:
             cp = ref.contact_points_at(f, dirs)
             terms = C.state_terms(phys, rf, phys.body_linvel[:, 0], self.root_velocity[d, reached].expand(e, 3),
                                   hand_contact, (hinge_vel - prev_hinge_vel) / self.dt, self.masses,
-                                  ref.paired_points(cp, phys.object_pos, phys.object_rot), cp)
+                                  ref.paired_points(cp, phys.object_pos, phys.object_rot), cp, self.cost)
             step = (C.weighted_sum(terms, self.cost) + C.offset_cost(torch.as_tensor(offsets[pad, k]), self.cost)
                     + C.margin_cost(joints_d, object_d, term, self.cost)).double()
             step = torch.nan_to_num(step, nan=1e9, posinf=1e9)

@@ -79,6 +79,19 @@ class CostConfig:
     surface, mean (m^2): keeps the hands on the object where the reference holds it."""
     acceleration: float = 1e-5
     """Eq. 12 (E_h^e): summed absolute hinge accelerations (rad/s^2): smoothness."""
+    balance: float = 0.0
+    """Balance (:func:`repho.control.balance.balance_excess`): per m^2 of the extrapolated centre
+    of mass's distance outside the support of the feet that are down, beyond the reference's own
+    distance (or ``balance_margin``). 0 turns it off."""
+    balance_margin: float = 0.05
+    """Metres the XCoM may lie outside the support before the balance term costs, where the
+    reference itself is within it (the support is the hull of the ankle and toe joints, the soles
+    reach a few cm beyond it)."""
+    support_ankle_height: float = 0.10
+    """Metres: a foot whose ankle joint is lower than this is down (standing, the OMOMO and
+    default humanoids' ankles are 4.5-5 cm high)."""
+    support_toe_height: float = 0.05
+    """Metres: a foot whose toe joint is lower than this is down (standing: 0-1 cm)."""
     joints_margin: float = 0.0
     """S.6 (iv)'s margin: per m^2 of the joints' mean world distance from the reference beyond
     ``margin_onset`` x the rule's threshold (:func:`repho.control.cost.rule_margin`), so a
@@ -102,6 +115,8 @@ class CostConfig:
         negative = [f.name for f in dataclasses.fields(self) if getattr(self, f.name) < 0]
         if negative:
             raise RephoError(f"control config: cost.{negative[0]}: must be >= 0")
+        if min(self.support_ankle_height, self.support_toe_height) <= 0:
+            raise RephoError("control config: cost.support_ankle_height and support_toe_height must be > 0")
         if self.margin_onset >= 1:
             raise RephoError(f"control config: cost.margin_onset: {self.margin_onset} must be < 1 (a fraction of "
                              "the S.6 threshold)")

@@ -3,7 +3,8 @@
 The cost is a weighted sum of squared tracking errors (:class:`repho.control.config.CostConfig`):
 the task's own reward errors where they exist (Eq. 2, 5, 6, 9, 10, 11, 12 from
 :mod:`repho.task.rewards`) plus what tracking needs on top of them: the pose in the root's own
-frame, root position / orientation / velocity, hands and feet, and the horizontal centre of mass.
+frame, root position / orientation / velocity, hands and feet, the horizontal centre of mass, and
+balance (the extrapolated centre of mass over the feet's support, :mod:`repho.control.balance`).
 Every term is zero when the simulated state equals the reference (tested), so a candidate's cost
 measures only how far it is from the reference; the exception is Eq. 10's contact-point term, which
 measures the hands against the object points of earlier physical contacts (the recovery's contact
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import torch
 
+from repho.control.balance import balance_excess
 from repho.control.config import CostConfig
 from repho.data.skeleton import JOINT_NAMES
 from repho.task import rewards as R
@@ -31,7 +33,8 @@ FOOT_JOINT_IDS = tuple(JOINT_NAMES.index(n) for n in ("L_Ankle", "R_Ankle", "L_T
 """Joints of the feet term."""
 
 TERMS = ("pose", "body_rotation", "root_position", "root_rotation", "root_velocity", "hands", "feet", "com",
-         "object_position", "object_rotation", "contact", "contact_point", "hand_object_distance", "acceleration")
+         "object_position", "object_rotation", "contact", "contact_point", "hand_object_distance", "acceleration",
+         "balance")
 """Names of the state terms of :func:`state_terms` (each a :class:`CostConfig` weight)."""
 
 
@@ -57,7 +60,7 @@ def centre_of_mass_xy(body_pos: torch.Tensor, masses: torch.Tensor) -> torch.Ten
 def state_terms(
     sim: PhysState, ref: RefFrames, sim_root_vel: torch.Tensor, ref_root_vel: torch.Tensor,
     hand_contact: torch.Tensor, hinge_acc: torch.Tensor, masses: torch.Tensor, paired_points: torch.Tensor,
-    contact_points: torch.Tensor,
+    contact_points: torch.Tensor, cfg: CostConfig,
 ) -> dict[str, torch.Tensor]:
     """Unweighted squared errors of one step, each (E,), keys :data:`TERMS`.
 
@@ -71,6 +74,7 @@ def state_terms(
         paired_points: (E, 32, 3) world positions, on the simulated object, of the object point
             paired with each hand joint (Eq. 10; any value where there is no pair).
         contact_points: (E, 32) int index of that point, -1 for none (the reference's contact table).
+        cfg: the cost's weights; its support thresholds shape the balance term.
     """
     e_theta_o, e_p_o, _ = R.object_errors(sim.object_quat, ref.object_quat, sim.object_pos, ref.object_pos,
                                           sim.object_linvel, ref.object_linvel)
@@ -91,6 +95,8 @@ def state_terms(
         "contact_point": R.contact_point_error(sim.body_pos[:, hands], paired_points, contact_points, ref.contact),
         "hand_object_distance": R.proximity_error(sim.joint_object_distance[:, hands], ref.distance[:, hands], "mean"),
         "acceleration": hinge_acc.abs().sum(dim=-1),  # Eq. 12
+        "balance": balance_excess(sim.body_pos, ref.body_pos, sim_root_vel, ref_root_vel, masses, FOOT_JOINT_IDS,
+                                  cfg.balance_margin, cfg.support_ankle_height, cfg.support_toe_height),
     }
 
 
