@@ -82,7 +82,13 @@ class CostConfig:
     balance: float = 0.0
     """Balance (:func:`repho.control.balance.balance_excess`): per m^2 of the extrapolated centre
     of mass's distance outside the support of the feet that are down, beyond the reference's own
-    distance (or ``balance_margin``). 0 turns it off."""
+    distance (or ``balance_margin``). 0 turns it off. Off by default, measured on one noisy clip
+    and one clean one (docs/tracking.md, "Balance: the extrapolated centre of mass over the feet"):
+    400 took the ``medium`` noisy chair of the benchmark's first draw 25 frames against 19 in 5
+    minutes, and with start velocities from a fit (``task.state_velocity_window`` 9) to 9.5 cm
+    MPJPE against 14.7 on frames 0-72 in one seed and 11.6 against 10.3 in another; on the clean
+    large box with that fit, seed 0, it tracked all 128 frames (11.3 cm) where the fit alone
+    stopped at 100; it was not run with the defaults' start velocities on a clean clip."""
     balance_margin: float = 0.05
     """Metres the XCoM may lie outside the support before the balance term costs, where the
     reference itself is within it (the support is the hull of the ankle and toe joints, the soles

@@ -184,16 +184,17 @@ class TaskConfig:
     when contact points are taken from a simulated state."""
     distance_field: DistanceFieldConfig = dataclasses.field(default_factory=DistanceFieldConfig)
     """The precomputed object distance field giving the per-joint distances d of Eq. 11."""
-    state_velocity_window: int = 9
+    state_velocity_window: int = 1
     """Frames (odd) of the local quadratic fit whose rates are the velocities of the reference's
     kinematic states (:func:`repho.sim.state.reference_qvel`): the start states of RSI, of the
-    recovery's buffers and of the sampling tracker; 1: central differences of neighbouring frames.
-    9 (0.3 s at 30 fps): a reconstruction's per-frame jitter is not a start velocity. On the
-    ``medium`` noisy sub2_woodchair_000 (noise seed 2, the benchmark's first draw) central
-    differences start the root at 1.04 m/s sideways (the input's pelvis jumps 3.5 cm from frame 0
-    to 1; the fit: 0.05 m/s), the body is thrown off its feet and ``repho track`` reached frame 19
-    of 268 in 5 minutes with 15 backtracks; with the fit, frame 72 (the run's --max-frames) in 89 s
-    with none (docs/tracking.md, "Start velocities from a fit")."""
+    recovery's buffers and of the sampling tracker; 1: central differences of neighbouring frames
+    (one-sided at the clip's ends). 1 by default: measured once each (docs/tracking.md, "Start
+    velocities from a fit"), 9 took the ``medium`` noisy sub2_woodchair_000 of the benchmark's first
+    draw from frame 19 (5 minutes, 15 backtracks: central differences start its root at 1.04 m/s
+    sideways) to frame 72 in 89 s, but the noisy sub8_plasticbox_001 of that draw from 82 to 43
+    frames and the clean sub8_largebox_000 (seed 0) from its end to frame 100, where the fit's end
+    frames extrapolate the clip's first frames (its root starts at -1.02 m/s vertically for the
+    one-sided -0.48)."""
     torch_threads: int = 1
     """Torch intra-op threads while the env steps or resets (restored afterwards; 0 = leave torch's
     setting alone). 1 because the env's tensors are small (E x 52 x 3) and on 2 cores extra torch
