@@ -44,7 +44,7 @@ def _terms(sim, ref, contact=None, root_vel=None, paired=None, points=None):
     paired = torch.zeros(e, 32, 3) if paired is None else paired
     points = torch.full((e, 32), -1, dtype=torch.long) if points is None else points
     return C.state_terms(sim, ref, rv, torch.zeros(e, 3), hc, torch.zeros(e, 153), torch.ones(52), paired, points,
-                         CostConfig())
+                         CostConfig(balance=1.0))
 
 
 def test_every_term_is_zero_on_the_reference_state():
@@ -129,3 +129,17 @@ def test_a_negative_weight_or_an_onset_past_the_rule_is_refused():
         CostConfig(joints_margin=-1.0)
     with pytest.raises(RephoError, match="margin_onset"):
         CostConfig(margin_onset=1.0)
+
+
+def test_balance_term_costs_a_body_thrown_off_its_feet():
+    """The reference stands on its feet (ankles and toes at the ground); the same pose moving at
+    3 m/s has its extrapolated centre of mass far outside them."""
+    ref = _ref(e=2)
+    pos = ref.body_pos.clone()
+    pos[..., 2] = pos[..., 2].abs() + 0.5
+    pos[:, list(C.FOOT_JOINT_IDS), 2] = 0.0
+    ref = RefFrames(**{**ref.__dict__, "body_pos": pos})
+    still = _terms(_sim_like(ref), ref)["balance"]
+    thrown = _terms(_sim_like(ref), ref, root_vel=torch.tensor([[3.0, 0.0, 0.0], [0.0, 0.0, 0.0]]))["balance"]
+    assert torch.allclose(still, torch.zeros(2))
+    assert thrown[0] > 0.01 and thrown[1] == 0.0

@@ -1,8 +1,8 @@
 """Balance: how far the extrapolated centre of mass lies outside the support of the feet.
 
-The sampling tracker's balance term (:class:`repho.control.config.BalanceConfig`, issue "keep the
-balance (centre of mass over the support polygon) in the cost"). Pure torch functions, batched over
-E states, used on the simulated and on the reference side alike:
+The sampling tracker's balance term (:attr:`repho.control.config.CostConfig.balance`; issue 14:
+"keep the balance (centre of mass over the support polygon) in the cost"). Pure torch functions,
+batched over E states, used on the simulated and on the reference side alike:
 
 - the centre of mass is the mass-weighted mean of the body frame origins (the approximation the
   cost's ``com`` term uses, the same on both sides);

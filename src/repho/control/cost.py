@@ -74,7 +74,8 @@ def state_terms(
         paired_points: (E, 32, 3) world positions, on the simulated object, of the object point
             paired with each hand joint (Eq. 10; any value where there is no pair).
         contact_points: (E, 32) int index of that point, -1 for none (the reference's contact table).
-        cfg: the cost's weights; its support thresholds shape the balance term.
+        cfg: the cost's weights; its support thresholds shape the balance term (computed only
+            when its weight is above 0, else zeros).
     """
     e_theta_o, e_p_o, _ = R.object_errors(sim.object_quat, ref.object_quat, sim.object_pos, ref.object_pos,
                                           sim.object_linvel, ref.object_linvel)
@@ -95,8 +96,9 @@ def state_terms(
         "contact_point": R.contact_point_error(sim.body_pos[:, hands], paired_points, contact_points, ref.contact),
         "hand_object_distance": R.proximity_error(sim.joint_object_distance[:, hands], ref.distance[:, hands], "mean"),
         "acceleration": hinge_acc.abs().sum(dim=-1),  # Eq. 12
-        "balance": balance_excess(sim.body_pos, ref.body_pos, sim_root_vel, ref_root_vel, masses, FOOT_JOINT_IDS,
-                                  cfg.balance_margin, cfg.support_ankle_height, cfg.support_toe_height),
+        "balance": (balance_excess(sim.body_pos, ref.body_pos, sim_root_vel, ref_root_vel, masses, FOOT_JOINT_IDS,
+                                   cfg.balance_margin, cfg.support_ankle_height, cfg.support_toe_height)
+                    if cfg.balance > 0 else torch.zeros(sim.body_pos.shape[0])),  # off: not computed
     }
 
 
