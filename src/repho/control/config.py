@@ -88,7 +88,8 @@ class CostConfig:
     minutes, and with start velocities from a fit (``task.state_velocity_window`` 9) to 9.5 cm
     MPJPE against 14.7 on frames 0-72 in one seed and 11.6 against 10.3 in another; on the clean
     large box with that fit, seed 0, it tracked all 128 frames (11.3 cm) where the fit alone
-    stopped at 100; it was not run with the defaults' start velocities on a clean clip."""
+    stopped at 100; with the defaults' start velocities it stopped the clean large box at frame 73
+    (seed 0; 128 without) and left seed 1 at 15.3 cm (11.1 without)."""
     balance_margin: float = 0.05
     """Metres the XCoM may lie outside the support before the balance term costs, where the
     reference itself is within it (the support is the hull of the ankle and toe joints, the soles
