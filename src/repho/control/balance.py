@@ -4,8 +4,8 @@ The sampling tracker's balance term (:attr:`repho.control.config.CostConfig.bala
 "keep the balance (centre of mass over the support polygon) in the cost"). Pure torch functions,
 batched over E states, used on the simulated and on the reference side alike:
 
-- the centre of mass is the mass-weighted mean of the body frame origins (the approximation the
-  cost's ``com`` term uses, the same on both sides);
+- the centre of mass is the mass-weighted mean of the body frame origins (:func:`centre_of_mass`,
+  which the cost's ``com`` term uses too, the same on both sides);
 - the extrapolated centre of mass (XCoM, Hof et al., "The condition for dynamic stability", J.
   Biomech. 2005) adds v / omega_0 to its horizontal position, v the root's horizontal velocity and
   omega_0 = sqrt(g / h) with h the centre of mass's height: a body whose XCoM lies over its
@@ -31,7 +31,8 @@ _TRIANGLES = tuple(itertools.combinations(range(4), 3))
 
 
 def centre_of_mass(body_pos: torch.Tensor, masses: torch.Tensor) -> torch.Tensor:
-    """(E, B, 3) body positions, (B,) masses -> (E, 3) mass-weighted mean position."""
+    """(E, B, 3) body positions, (B,) masses -> (E, 3) mass-weighted mean position (body frame
+    origins, the same on the simulated and the reference side; also the cost's ``com`` term)."""
     w = masses / masses.sum()
     return torch.einsum("j,ejk->ek", w, body_pos)
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import torch
 
-from repho.control.balance import balance_excess
+from repho.control.balance import balance_excess, centre_of_mass
 from repho.control.config import CostConfig
 from repho.data.skeleton import JOINT_NAMES
 from repho.task import rewards as R
@@ -48,13 +48,6 @@ def root_frame_positions(body_pos: torch.Tensor, body_rot: torch.Tensor, joints:
 def mean_squared_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
     """(E, J, 3) x2 -> (E,) mean over J of the squared distance."""
     return ((a - b) ** 2).sum(dim=-1).mean(dim=-1)
-
-
-def centre_of_mass_xy(body_pos: torch.Tensor, masses: torch.Tensor) -> torch.Tensor:
-    """(E, 52, 3) body positions, (52,) body masses -> (E, 2) mass-weighted horizontal centre
-    (body frame origins, the same on the simulated and the reference side)."""
-    w = masses / masses.sum()
-    return torch.einsum("j,ejk->ek", w, body_pos[..., :2])
 
 
 def state_terms(
@@ -89,7 +82,8 @@ def state_terms(
         "root_velocity": ((sim_root_vel - ref_root_vel) ** 2).sum(dim=-1),
         "hands": mean_squared_distance(sim.body_pos[:, list(HAND_JOINT_IDS)], ref.body_pos[:, list(HAND_JOINT_IDS)]),
         "feet": mean_squared_distance(sim.body_pos[:, list(FOOT_JOINT_IDS)], ref.body_pos[:, list(FOOT_JOINT_IDS)]),
-        "com": ((centre_of_mass_xy(sim.body_pos, masses) - centre_of_mass_xy(ref.body_pos, masses)) ** 2).sum(dim=-1),
+        "com": ((centre_of_mass(sim.body_pos, masses)[:, :2] - centre_of_mass(ref.body_pos, masses)[:, :2]) ** 2
+                ).sum(dim=-1),
         "object_position": e_p_o,
         "object_rotation": e_theta_o,
         "contact": R.hand_contact_error(hand_contact, ref.contact),
