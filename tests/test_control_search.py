@@ -13,10 +13,12 @@ from repho.assets.scene import build_scene
 from repho.control.candidates import BatchOutcome, make_simulator
 from repho.control.config import TrackerConfig
 from repho.control.result import replay_controls
+from repho.control.offsets import interpolation_matrix, shifted_mean
 from repho.control.search import (END, START, YIELDED, Boundary, Node, SamplingTracker, _merge, farthest_node,
-                                  new_search, result_of, rewind)
+                                  new_search, result_of, rewind, warm_starts)
 from repho.control.state_io import load_search_state, save_search_state, search_state_arrays, search_state_from_arrays
 from repho.data.example import generate_example
+from repho.errors import RephoError
 from repho.presets import resolve
 from repho.sim.config import SimConfig
 from repho.sim.factory import make_backend
@@ -329,3 +331,53 @@ def test_anchored_elites_need_an_elite_that_follows_the_cost_itself():
     with pytest.raises(RephoError, match="anchored_root_position"):
         TrackerConfig(anchored_root_position=-1.0)
     assert TrackerConfig(elites=4, anchored_elites=3).anchored_elites == 3
+
+
+def _planned_node(knots, horizon=6, window=3):
+    return Node(parent=START, frame=window, targets=np.zeros((window, 153)), states=np.zeros((window, 5)),
+                hand_contact=np.zeros((window, 2), bool), step_cost=np.zeros(window), counters=np.zeros(2, int),
+                knots=knots, horizon=horizon)
+
+
+def test_warm_starts_carry_each_plan_scaled_by_the_decay_and_the_start_plan_as_it_is():
+    rng = np.random.default_rng(0)
+    knots = rng.normal(size=(2, 153))
+    weights = interpolation_matrix(2, 6)
+    start = rng.normal(size=(2, 153))
+    whole = warm_starts([None, _planned_node(knots)], start, weights, 1.0)
+    np.testing.assert_array_equal(whole[0], start)
+    np.testing.assert_array_equal(whole[1], shifted_mean(knots[None], weights, 3, weights)[0])
+    half = warm_starts([None, _planned_node(knots)], start, weights, 0.5)
+    np.testing.assert_array_equal(half[0], start)
+    np.testing.assert_allclose(half[1], 0.5 * whole[1])
+    np.testing.assert_array_equal(warm_starts([_planned_node(knots)], start, weights, 0.0)[0], np.zeros((2, 153)))
+
+
+def _noiseless_targets(decay):
+    """PD targets and nominal targets of a search without noise whose first window follows a
+    constant 0.05 rad start plan."""
+    zero = dataclasses.replace(SMALL.sigmas, legs=0.0, toes=0.0, spine=0.0, neck=0.0, arms=0.0, wrists=0.0)
+    tracker, backend = _tracker(SMALL.replace(warm_decay=decay, sigmas=zero, hand_sigma=0.0))
+    try:
+        _, _, _, ref = _problem()
+        state = new_search(ref.kinematic_states(np.array([0]), 1)[0], 0, FRAMES - 1, 1, 0,
+                           start_plan=np.full((SMALL.knots, 153), 0.05))
+        r = result_of(tracker.run(state, max_frames=6))
+        nominal = np.stack([tracker.sim.nominal_targets(int(f), 1) for f in r.frames[1:]])
+    finally:
+        backend.close()
+    return r.targets, nominal
+
+
+def test_with_no_carried_plan_each_window_after_the_first_samples_around_the_reference():
+    w = SMALL.window
+    targets, nominal = _noiseless_targets(0.0)
+    np.testing.assert_allclose(targets[:w], nominal[:w] + 0.05, atol=1e-12)  # the start plan
+    np.testing.assert_array_equal(targets[w:], nominal[w:])                   # nothing carried
+    carried, nominal = _noiseless_targets(1.0)
+    np.testing.assert_allclose(carried, nominal + 0.05, atol=1e-12)           # carried whole
+
+
+def test_warm_decay_outside_zero_to_one_is_a_config_error():
+    with pytest.raises(RephoError, match="warm_decay"):
+        TrackerConfig(warm_decay=1.5)

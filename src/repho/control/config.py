@@ -148,6 +148,14 @@ class TrackerConfig:
     previous offsets, later rounds around the best candidates so far."""
     refine_scale: float = 0.5
     """Offset standard deviation of each later round, relative to the one before."""
+    warm_decay: float = 1.0
+    """Factor on the plan each elite carries into the next window, the mean of its round-1 samples
+    (:func:`repho.control.search.warm_starts`): 1 carries the chosen offsets whole, below 1 pulls
+    them back towards the reference's own PD targets every window, 0 samples around the reference
+    each window. Where the cost cannot tell candidates apart (a twist about a bone, spine joints
+    twisting against each other), the chosen offsets are a random draw, so with 1 they walk away
+    window after window (the sum of about 40 draws over a 128-frame clip) and the joints follow
+    them; with ``d`` < 1 they stay within about sigma / sqrt(1 - d^2) of the reference."""
     knots: int = 2
     """Offset knots over window + look-ahead; offsets are linear between them (smooth in time)."""
     sigmas: OffsetSigmas = dataclasses.field(default_factory=OffsetSigmas)
@@ -255,6 +263,8 @@ class TrackerConfig:
             raise RephoError("control config: reach_max_shift and reach_smoothing_frames must be >= 0")
         if self.hand_sigma < 0 or self.squeeze_sigma < 0:
             raise RephoError("control config: hand_sigma and squeeze_sigma must be >= 0")
+        if not 0 <= self.warm_decay <= 1:
+            raise RephoError(f"control config: warm_decay: {self.warm_decay} must be in [0, 1]")
         if not 0 < self.refine_scale <= 1 or self.retry_sigma_scale < 1 or self.retry_sample_scale < 1:
             raise RephoError("control config: refine_scale in (0, 1], retry scales >= 1")
 

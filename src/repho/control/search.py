@@ -5,7 +5,7 @@ frame. For the window it simulates candidates that start from the elites round-r
 (:mod:`repho.control.candidates`), their PD targets the reference plus offsets
 (:mod:`repho.control.offsets`, plus, where switched on, displacements of the hands that hold the
 object, :mod:`repho.control.hand_space`): round 1 around each elite's own plan carried over from
-the last window, later rounds around the best candidates so far with smaller offsets
+the last window (pulled towards the reference by :attr:`TrackerConfig.warm_decay`), later rounds around the best candidates so far with smaller offsets
 (cross-entropy method). The K best survivors, over all rounds, become the next boundary's
 elites (with :attr:`TrackerConfig.anchored_elites`, some of them the best by a cost that holds the
 root harder, :func:`_merge`). When no candidate survives a window, it retries with wider offsets and more samples;
@@ -290,12 +290,7 @@ class SamplingTracker:
         start = np.zeros((cfg.knots, self.sigma.size)) if state.start_plan is None else state.start_plan
         if start.shape != (cfg.knots, self.sigma.size):
             raise ValueError(f"start plan of shape {start.shape}, expected ({cfg.knots}, {self.sigma.size})")
-        warm = np.stack([
-            start if node is None
-            else shifted_mean(node.knots[None], interpolation_matrix(cfg.knots, node.horizon), node.states.shape[0],
-                              weights)[0]
-            for node in elite_nodes
-        ])
+        warm = warm_starts(elite_nodes, start, weights, cfg.warm_decay)
         retry_scale = cfg.retry_sigma_scale ** level
         sigma = self.sigma * retry_scale
         task_dirs, task_sigma = None, direction_sigmas(cfg.hand_sigma, cfg.squeeze_sigma)
@@ -348,6 +343,21 @@ class SamplingTracker:
             ))
             ids.append(len(state.nodes) - 1)
         state.stack.append(Boundary(boundary.frame + state.direction * out.targets.shape[1], ids))
+
+
+def warm_starts(nodes: list[Node | None], start: np.ndarray, weights: np.ndarray, decay: float) -> np.ndarray:
+    """(K, knots, 153) the mean of each elite's round-1 samples for the window whose (H, knots)
+    interpolation is ``weights``: the plan its node was chosen with, continued past the steps it
+    committed (:func:`repho.control.offsets.shifted_mean`) and scaled by ``decay``
+    (:attr:`repho.control.config.TrackerConfig.warm_decay`); ``start`` (the search's start plan)
+    for the start state (None)."""
+    knots = weights.shape[1]
+    return np.stack([
+        start if node is None
+        else decay * shifted_mean(node.knots[None], interpolation_matrix(knots, node.horizon), node.states.shape[0],
+                                  weights)[0]
+        for node in nodes
+    ])
 
 
 def _merge(pool: _Pool | None, out: BatchOutcome, elite: np.ndarray, knots: np.ndarray, keep: int,
