@@ -148,14 +148,19 @@ class TrackerConfig:
     previous offsets, later rounds around the best candidates so far."""
     refine_scale: float = 0.5
     """Offset standard deviation of each later round, relative to the one before."""
-    warm_decay: float = 1.0
+    warm_decay: float = 0.5
     """Factor on the plan each elite carries into the next window, the mean of its round-1 samples
     (:func:`repho.control.search.warm_starts`): 1 carries the chosen offsets whole, below 1 pulls
     them back towards the reference's own PD targets every window, 0 samples around the reference
     each window. Where the cost cannot tell candidates apart (a twist about a bone, spine joints
     twisting against each other), the chosen offsets are a random draw, so with 1 they walk away
     window after window (the sum of about 40 draws over a 128-frame clip) and the joints follow
-    them; with ``d`` < 1 they stay within about sigma / sqrt(1 - d^2) of the reference."""
+    them; with ``d`` < 1 they stay within about sigma / sqrt(1 - d^2) of the reference. 0.5 by
+    default (docs/tracking.md, "The carried plan pulled back to the reference"): on the clean
+    sub8_largebox_000, seeds 0-2, MPJPE 5.1-7.0 cm against 8.7-15.0 with 1 (0.8: 6.1-9.9, four
+    seeds; 0: 6.9, seed 0), every run whole; on the ``medium`` noisy benchmark's first draw (five
+    clips, the baseline's forward search, 5 minutes) SR-F 61.2 against 55.2 and both plastic
+    boxes whole, but the noisy large box stopped at frame 41 where 1 tracked it whole."""
     knots: int = 2
     """Offset knots over window + look-ahead; offsets are linear between them (smooth in time)."""
     sigmas: OffsetSigmas = dataclasses.field(default_factory=OffsetSigmas)
