@@ -145,7 +145,7 @@ class TrackerConfig:
     not chosen for a state it cannot recover from."""
     rounds: int = 3
     """Refinement rounds per window (cross-entropy style): round 1 samples around each elite's
-    previous offsets, later rounds around the best candidates so far."""
+    previous offsets (times :attr:`warm_decay`), later rounds around the best candidates so far."""
     refine_scale: float = 0.5
     """Offset standard deviation of each later round, relative to the one before."""
     warm_decay: float = 0.5

@@ -5,13 +5,15 @@ frame. For the window it simulates candidates that start from the elites round-r
 (:mod:`repho.control.candidates`), their PD targets the reference plus offsets
 (:mod:`repho.control.offsets`, plus, where switched on, displacements of the hands that hold the
 object, :mod:`repho.control.hand_space`): round 1 around each elite's own plan carried over from
-the last window (pulled towards the reference by :attr:`TrackerConfig.warm_decay`), later rounds around the best candidates so far with smaller offsets
-(cross-entropy method). The K best survivors, over all rounds, become the next boundary's
-elites (with :attr:`TrackerConfig.anchored_elites`, some of them the best by a cost that holds the
-root harder, :func:`_merge`). When no candidate survives a window, it retries with wider offsets and more samples;
-when that fails too, it backtracks and searches the earlier windows again, wider and with fresh
-samples: one window back after the first failure at a frame, n windows after the n-th, up to
-:attr:`TrackerConfig.max_backtracks` windows over the clip; then it gives up and says where and why.
+the last window (pulled towards the reference by :attr:`TrackerConfig.warm_decay`), later rounds
+around the best candidates so far with smaller offsets (cross-entropy method). The K best
+survivors, over all rounds, become the next boundary's elites (with
+:attr:`TrackerConfig.anchored_elites`, some of them the best by a cost that holds the root
+harder, :func:`_merge`). When no candidate survives a window, it retries with wider offsets and
+more samples; when that fails too, it backtracks and searches the earlier windows again, wider
+and with fresh samples: one window back after the first failure at a frame, n windows after the
+n-th, up to :attr:`TrackerConfig.max_backtracks` windows over the clip; then it gives up and says
+where and why.
 
 Every random draw comes from a generator seeded by (seed, direction, frame, visit, retry, round,
 batch), so a run is deterministic for a seed and, since the backend is bit-exact for any thread
