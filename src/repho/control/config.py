@@ -157,8 +157,8 @@ class TrackerConfig:
     window after window (the sum of about 40 draws over a 128-frame clip) and the joints follow
     them; with ``d`` < 1 they stay within about sigma / sqrt(1 - d^2) of the reference. 0.5 by
     default (docs/tracking.md, "The carried plan pulled back to the reference"): on the clean
-    sub8_largebox_000, seeds 0-2, MPJPE 5.1-7.0 cm against 8.7-15.0 with 1 (0.8: 6.1-9.9, four
-    seeds; 0: 6.9, seed 0), every run whole; on the ``medium`` noisy benchmark's first draw (five
+    sub8_largebox_000, seeds 0-3, MPJPE 5.1-7.0 cm against 8.7-15.0 with 1 (0.8: 6.1-9.9; 0: 6.9,
+    seed 0), every run whole; on the ``medium`` noisy benchmark's first draw (five
     clips, the baseline's forward search, 5 minutes) SR-F 61.2 against 55.2 and both plastic
     boxes whole, but the noisy large box stopped at frame 41 where 1 tracked it whole."""
     knots: int = 2
