@@ -333,10 +333,9 @@ def test_anchored_elites_need_an_elite_that_follows_the_cost_itself():
     assert TrackerConfig(elites=4, anchored_elites=3).anchored_elites == 3
 
 
-def _planned_node(knots, horizon=6, window=3):
-    return Node(parent=START, frame=window, targets=np.zeros((window, 153)), states=np.zeros((window, 5)),
-                hand_contact=np.zeros((window, 2), bool), step_cost=np.zeros(window), counters=np.zeros(2, int),
-                knots=knots, horizon=horizon)
+def _planned_node(knots):
+    """A 3-step window chosen with ``knots`` over a 6-step horizon."""
+    return dataclasses.replace(_node(START, 3, 0.0), knots=knots, horizon=6)
 
 
 def test_warm_starts_carry_each_plan_scaled_by_the_decay_and_the_start_plan_as_it_is():
