@@ -293,17 +293,21 @@ def write_controls(path: Path, result: TrackResult) -> Path:
 
 
 def plot_cost(result: TrackResult, path: Path) -> Path:
-    """The per-step tracking cost against the reference frame."""
+    """The per-step tracking cost against the reference frame; the title (frames, why it stopped) is
+    wrapped to the figure's width so a long stop reason stays readable."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 3))
+    import textwrap
+
+    title = textwrap.fill(f"sampling tracker: {len(result.frames)} frames, {result.stopped}", width=90)
+    fig, ax = plt.subplots(figsize=(7, 3 + 0.2 * title.count("\n")))
     ax.plot(result.frames[1:], result.step_cost[1:], lw=1)
     ax.set_xlabel("reference frame")
     ax.set_ylabel("tracking cost per step")
-    ax.set_title(f"sampling tracker: {len(result.frames)} frames, {result.stopped}")
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=100)
