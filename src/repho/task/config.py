@@ -194,7 +194,10 @@ class TaskConfig:
     sideways) to frame 72 in 89 s, but the noisy sub8_plasticbox_001 of that draw from 82 to 43
     frames and the clean sub8_largebox_000 (seed 0) from its end to frame 100, where the fit's end
     frames extrapolate the clip's first frames (its root starts at -1.02 m/s vertically for the
-    one-sided -0.48)."""
+    one-sided -0.48). With the halved carried plan (``control.warm_decay`` 0.5), 5 kept the noisy
+    large box's first 24 frames within 10 cm in 6 of 6 seeds (1: 3 of 6) but gave the benchmark's
+    draw 0 baseline SR-F 55.3 against 61.2 (docs/tracking.md, "A 5-frame fit with the halved
+    carried plan, tried")."""
     torch_threads: int = 1
     """Torch intra-op threads while the env steps or resets (restored afterwards; 0 = leave torch's
     setting alone). 1 because the env's tensors are small (E x 52 x 3) and on 2 cores extra torch
