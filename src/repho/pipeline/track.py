@@ -16,6 +16,7 @@ Outputs in the run folder (besides config.json and run.json of :mod:`repho.pipel
 from __future__ import annotations
 
 import json
+import textwrap
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -299,8 +300,6 @@ def plot_cost(result: TrackResult, path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    import textwrap
 
     title = textwrap.fill(f"sampling tracker: {len(result.frames)} frames, {result.stopped}", width=90)
     fig, ax = plt.subplots(figsize=(7, 3 + 0.2 * title.count("\n")))
