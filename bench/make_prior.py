@@ -51,7 +51,9 @@ def main() -> None:
     ap.add_argument("--data", type=Path, required=True, help="the shared data folder (holds interact/)")
     ap.add_argument("--runs", type=Path, required=True, help="folder for the track and pretrain runs")
     ap.add_argument("--out", type=Path, required=True, help="the prior file to write")
-    ap.add_argument("--budget-minutes", type=float, default=4.0, help="repho track budget per clip")
+    ap.add_argument("--budget-minutes", type=float, default=10.0,
+                    help="repho track budget per clip (10: every training clip is tracked to its end with the "
+                         "defaults of 2026-12-24, so the demonstrations do not depend on the machine's speed)")
     ap.add_argument("--dagger-rounds", type=int, default=0)
     ap.add_argument("--clips", default=",".join(TRAIN_CLIPS), help="comma-separated training clips")
     args = ap.parse_args()
