@@ -12,8 +12,8 @@ import pytest
 from repho.assets.scene import build_scene
 from repho.control.candidates import BatchOutcome, make_simulator
 from repho.control.config import TrackerConfig
-from repho.control.result import replay_controls
 from repho.control.offsets import interpolation_matrix, shifted_mean
+from repho.control.result import replay_controls
 from repho.control.search import (END, START, YIELDED, Boundary, Node, SamplingTracker, _merge, farthest_node,
                                   new_search, result_of, rewind, warm_starts)
 from repho.control.state_io import load_search_state, save_search_state, search_state_arrays, search_state_from_arrays
@@ -322,8 +322,6 @@ def test_a_search_stopped_at_each_backtrack_goes_on_to_the_uninterrupted_result(
 
 
 def test_anchored_elites_need_an_elite_that_follows_the_cost_itself():
-    from repho.errors import RephoError
-
     with pytest.raises(RephoError, match="anchored_elites"):
         TrackerConfig(elites=4, anchored_elites=4)
     with pytest.raises(RephoError, match="anchored_elites"):
