@@ -184,6 +184,12 @@ class TrackerConfig:
     cost's is ``cost.root_position``. 200 (four times the default) took the noisy table and
     plastic box 000 to their end where 50 stopped them, and stopped the noisy large box where 50
     did not (docs/tracking.md "A heavier root cost, tried")."""
+    start_velocity_windows: tuple[int, ...] = ()
+    """Other velocities of a start state that is the reference's own (a search from the input's
+    first frame; a recovery buffer's kinematic state): the same positions with the velocities of a
+    local quadratic fit over each of these frame counts (0: at rest) start beside it as elites of
+    the first boundary, and the cost of the first windows chooses (:mod:`repho.control.start_velocity`);
+    (): the start state alone."""
     max_backtracks: int = 20
     """Windows the search may step back over the whole clip (the n-th failure at a frame steps n
     windows back, then searches them again wider)."""
@@ -268,6 +274,9 @@ class TrackerConfig:
             raise RephoError("control config: reach_max_shift and reach_smoothing_frames must be >= 0")
         if self.hand_sigma < 0 or self.squeeze_sigma < 0:
             raise RephoError("control config: hand_sigma and squeeze_sigma must be >= 0")
+        if any(w < 0 for w in self.start_velocity_windows) or len(self.start_velocity_windows) >= self.elites:
+            raise RephoError(f"control config: start_velocity_windows: {self.start_velocity_windows}: frame counts "
+                             f">= 0 (0: at rest), fewer than elites ({self.elites}): each is an elite of the start")
         if not 0 <= self.warm_decay <= 1:
             raise RephoError(f"control config: warm_decay: {self.warm_decay} must be in [0, 1]")
         if not 0 < self.refine_scale <= 1 or self.retry_sigma_scale < 1 or self.retry_sample_scale < 1:

@@ -36,7 +36,17 @@ from repho.control.offsets import hinge_sigmas, interpolation_matrix, offsets_ov
 from repho.control.result import TrackResult
 
 START = -1
-"""Node id of the start state."""
+"""Node id of the start state; the start alternatives are -2, -3, ... (:func:`start_id`)."""
+
+
+def start_id(i: int) -> int:
+    """Node id of start state ``i`` (0: the start state, 1...: its alternatives)."""
+    return START - i
+
+
+def is_start(nid: int) -> bool:
+    """Whether node id ``nid`` is a start state (the start state or an alternative), not a node."""
+    return nid < 0
 
 
 @dataclass
@@ -44,7 +54,7 @@ class Node:
     """One committed window of one elite: the steps it simulated and where it came from."""
 
     parent: int
-    """Node id of the window before (:data:`START` for the first)."""
+    """Node id of the window before (a start state's id, :func:`start_id`, for the first)."""
     frame: int
     """Reference frame reached at the window's end."""
     targets: np.ndarray
@@ -70,7 +80,7 @@ class Boundary:
     frame: int
     """Reference frame of the elite states."""
     nodes: list[int]
-    """Node ids of the elites (:data:`START` for the start state)."""
+    """Node ids of the elites (start states: :func:`start_id`)."""
 
 
 @dataclass
@@ -114,6 +124,11 @@ class SearchState:
     why a search that ran out of time was stuck."""
     stall_deaths: dict[str, int] = field(default_factory=dict)
     """That window's candidates killed per S.6 rule (and ``nonfinite``), over all its tries."""
+    start_alternatives: np.ndarray | None = None
+    """(m, S) other states to start from at the start frame, elites of the start boundary beside
+    :attr:`start_state` (ids ``start_id(1)``...): the same positions with other velocity estimates
+    (:mod:`repho.control.start_velocity`), so that the first windows choose the start velocity by
+    their cost; None: the start state alone."""
     start_plan: np.ndarray | None = None
     """(knots, 153) PD-target offset knots the first window's candidates are drawn around (and the
     start elite's unperturbed candidate follows); None = zeros, the reference's own targets. A
@@ -123,6 +138,11 @@ class SearchState:
     def frame(self) -> int:
         """Reference frame of the current boundary."""
         return self.stack[-1].frame
+
+    def start_of(self, nid: int) -> np.ndarray:
+        """(S,) the start state of id ``nid`` (:func:`start_id`)."""
+        i = START - nid
+        return self.start_state if i == 0 else self.start_alternatives[i - 1]
 
 
 END = "end_of_sequence"
@@ -177,15 +197,24 @@ class _Pool:
 
 
 def new_search(start_state: np.ndarray, start_frame: int, end_frame: int, direction: int, seed: int,
-               start_plan: np.ndarray | None = None) -> SearchState:
-    """A search at its start: one elite, the start state (``start_plan``: :attr:`SearchState.start_plan`)."""
+               start_plan: np.ndarray | None = None, start_alternatives: np.ndarray | None = None) -> SearchState:
+    """A search at its start: its elites the start state and ``start_alternatives`` (m, S), None
+    for none (:attr:`SearchState.start_alternatives`; ``start_plan``: :attr:`SearchState.start_plan`)."""
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction}")
     if (end_frame - start_frame) * direction < 0:
         raise ValueError(f"end frame {end_frame} lies behind start frame {start_frame} for direction {direction}")
+    start_state = np.asarray(start_state, dtype=np.float64).copy()
+    alternatives = None
+    if start_alternatives is not None and len(start_alternatives):
+        alternatives = np.asarray(start_alternatives, dtype=np.float64).copy()
+        if alternatives.ndim != 2 or alternatives.shape[1] != start_state.shape[0]:
+            raise ValueError(f"start alternatives of shape {alternatives.shape}, expected (m, {start_state.shape[0]})")
+    starts = 1 + (0 if alternatives is None else alternatives.shape[0])
     return SearchState(direction=direction, start_frame=int(start_frame), end_frame=int(end_frame),
-                       start_state=np.asarray(start_state, dtype=np.float64).copy(), seed=int(seed),
-                       stack=[Boundary(int(start_frame), [START])],
+                       start_state=start_state, seed=int(seed),
+                       stack=[Boundary(int(start_frame), [start_id(i) for i in range(starts)])],
+                       start_alternatives=alternatives,
                        start_plan=None if start_plan is None else np.asarray(start_plan, dtype=np.float64).copy())
 
 
@@ -267,8 +296,8 @@ class SamplingTracker:
     def _elites(self, state: SearchState, boundary: Boundary) -> tuple[np.ndarray, np.ndarray, list[Node | None]]:
         states, counters, nodes = [], [], []
         for nid in boundary.nodes:
-            if nid == START:
-                states.append(state.start_state)
+            if is_start(nid):
+                states.append(state.start_of(nid))
                 counters.append(np.zeros(2, dtype=np.int64))
                 nodes.append(None)
             else:
@@ -429,7 +458,7 @@ def rewind(state: SearchState, changed: int, horizon: int) -> None:
     d = state.direction
     keep = [i for i, node in enumerate(state.nodes) if reads_before(node.frame, changed, d, horizon)]
     new_id = {old: new for new, old in enumerate(keep)}
-    new_id[START] = START
+    new_id.update({nid: nid for nid in state.stack[0].nodes})
     state.nodes = [dataclasses.replace(state.nodes[i], parent=new_id[state.nodes[i].parent]) for i in keep]
     stack = [state.stack[0]] + [b for b in state.stack[1:] if reads_before(b.frame, changed, d, horizon)]
     state.stack = [Boundary(b.frame, [new_id[n] for n in b.nodes]) for b in stack]
@@ -449,12 +478,12 @@ def farthest_node(state: SearchState) -> int:
         return top
     depth = [abs(node.frame - state.start_frame) for node in state.nodes]
     far = max(depth)
-    if top != START and depth[top] == far:
+    if not is_start(top) and depth[top] == far:
         return top
     best, best_cost = top, np.inf
     for i in (i for i, d in enumerate(depth) if d == far):
         cost, nid = 0.0, i
-        while nid != START:
+        while not is_start(nid):
             cost += float(state.nodes[nid].step_cost.sum())
             nid = state.nodes[nid].parent
         if cost < best_cost:
@@ -468,18 +497,18 @@ def result_of(state: SearchState) -> TrackResult:
     means the search found no way on from there)."""
     chain: list[Node] = []
     nid = farthest_node(state)
-    while nid != START:
+    while not is_start(nid):
         chain.append(state.nodes[nid])
         nid = chain[-1].parent
     chain.reverse()
-    s_dim = state.start_state.shape[0]
+    start = state.start_of(nid)
+    s_dim = start.shape[0]
     steps = sum(node.targets.shape[0] for node in chain)
     frames = state.start_frame + state.direction * np.arange(steps + 1)
     return TrackResult(
         direction=state.direction,
         frames=frames,
-        states=np.concatenate([state.start_state[None]] + [n.states for n in chain]) if chain
-        else state.start_state[None].copy(),
+        states=np.concatenate([start[None]] + [n.states for n in chain]) if chain else start[None].copy(),
         targets=np.concatenate([n.targets for n in chain]) if chain else np.zeros((0, 153)),
         hand_contact=np.concatenate([np.zeros((1, 2), dtype=bool)] + [n.hand_contact for n in chain]),
         step_cost=np.concatenate([np.zeros(1)] + [n.step_cost for n in chain]),

@@ -55,6 +55,7 @@ def search_state_arrays(state: SearchState) -> dict[str, np.ndarray]:
         "visit_count": np.array([state.visits[f] for f in sorted(state.visits)], dtype=np.int64),
         "start_state": state.start_state,
         "start_plan": np.zeros((0, 153)) if state.start_plan is None else state.start_plan,
+        "start_alternatives": np.zeros((0, s_dim)) if state.start_alternatives is None else state.start_alternatives,
     }
 
 
@@ -114,7 +115,7 @@ def _search_state(data: Mapping[str, np.ndarray], meta: dict) -> SearchState:
         physics_steps=int(meta["physics_steps"]), seconds=float(meta["seconds"]), windows=int(meta["windows"]),
         failed_by=tuple(str(r) for r in meta["failed_by"]),
         stall_frame=int(meta["stall_frame"]), stall_deaths={str(k): int(v) for k, v in meta["stall_deaths"].items()},
-        start_plan=_start_plan(data),
+        start_plan=_start_plan(data), start_alternatives=_start_alternatives(data),
     )
 
 
@@ -124,3 +125,11 @@ def _start_plan(data: Mapping[str, np.ndarray]) -> np.ndarray | None:
     if "start_plan" not in data or data["start_plan"].shape[0] == 0:
         return None
     return data["start_plan"].copy()
+
+
+def _start_alternatives(data: Mapping[str, np.ndarray]) -> np.ndarray | None:
+    """The saved start alternatives; None when there are none or the file predates them (those
+    searches all started from their start state alone)."""
+    if "start_alternatives" not in data or data["start_alternatives"].shape[0] == 0:
+        return None
+    return data["start_alternatives"].copy()

@@ -42,6 +42,7 @@ import numpy as np
 from repho.control.candidates import make_simulator
 from repho.control.search import Progress
 from repho.control.start_state import valid_start_state
+from repho.control.start_velocity import StartVelocities
 from repho.data.sequence import HOISequence
 from repho.errors import RephoError
 from repho.pipeline.recovery_problem import kinematic_check
@@ -140,7 +141,8 @@ def recover_search(seq: HOISequence, folder: RunFolder, cfg: RunConfig, budget_s
         model, layout = problem.scene.model, problem.layout
         tracker = SearchTracker(sim, cfg.control, problem.reference, StateTargets(problem.scene), layout.qvel,
                                 lambda s: valid_start_state(model, layout, s)[0],
-                                cfg.task.contact_point_distance, cfg.rl.seed)
+                                cfg.task.contact_point_distance, cfg.rl.seed,
+                                StartVelocities(problem.reference, layout, cfg.control.start_velocity_windows))
         tracker.on_progress = window
         kin = {d: problem.reference.kinematic_states(np.arange(t_all), d) for d in (1, -1)}
         recovery = SearchRecovery(tracker, kin, cfg.recovery, cfg.search_recovery, cfg.rl.seed,

@@ -7,7 +7,7 @@ Outputs in the run folder (besides config.json and run.json of :mod:`repho.pipel
 | result.npz, result_frames.npz, input.npz | the run result contract (docs/architecture.md): the simulated motion as a ``repho.hoi/1`` sequence, kinematic input on frames the search did not reach |
 | controls.npz | the PD targets of every control step, the start state, the frames, the seed (``repho.controls/1``; replaying the targets open loop reproduces the states bit-exactly) |
 | segments.json | the simulated range and the fallback, like ``repho recover`` |
-| track.json | frames tracked, why it stopped, wall time, control / physics steps, samples/s, start-state fix, errors against the input |
+| track.json | frames tracked, why it stopped, wall time, control / physics steps, samples/s, start-state fix, which start velocities the result began with, errors against the input |
 | track.mp4 | input and result side by side (needs OpenGL) |
 | track_cost.png | the tracking cost per frame |
 | search_state.npz | the search at its last window boundary (``--resume`` continues from it) |
@@ -30,6 +30,7 @@ from repho.control.candidates import make_simulator
 from repho.control.result import TrackResult
 from repho.control.search import END, Progress, SamplingTracker, SearchState, new_search, ranked_deaths, result_of
 from repho.control.start_state import valid_start_state
+from repho.control.start_velocity import StartVelocities
 from repho.control.state_io import load_search_state, save_search_state
 from repho.data.sequence import HOISequence
 from repho.errors import RephoError, input_error
@@ -102,13 +103,17 @@ def build_track_problem(seq: HOISequence, cfg: RunConfig, prepared: bool = False
     return TrackProblem(seq, scene, StateLayout.from_scene(scene), reference, notes + list(reference.notes))
 
 
-def start_search(problem: TrackProblem, request: TrackRequest) -> tuple[SearchState, dict]:
-    """A new search from the input's first frame in the direction, its start state made valid."""
+def start_search(problem: TrackProblem, request: TrackRequest, windows: tuple[int, ...]) -> tuple[SearchState, dict]:
+    """A new search from the input's first frame in the direction, its start state made valid, with
+    the other start velocities of ``windows`` (``control.start_velocity_windows``)."""
     t = problem.sequence.num_frames
     start, end = (0, t - 1) if request.direction == 1 else (t - 1, 0)
     raw = problem.reference.kinematic_states(np.array([start]), request.direction)[0]
     state, report = valid_start_state(problem.scene.model, problem.layout, raw)
-    return new_search(state, start, end, request.direction, request.seed), report.to_json()
+    alternatives = StartVelocities(problem.reference, problem.layout, windows).alternatives(
+        raw, state, start, request.direction)
+    return (new_search(state, start, end, request.direction, request.seed, start_alternatives=alternatives),
+            report.to_json())
 
 
 def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: TrackRequest, resume: bool = False,
@@ -131,7 +136,7 @@ def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: Tra
         request = TrackRequest(state.direction, state.seed)
         state.stopped = "" if state.stopped != END else END
     else:
-        state, start_report = start_search(problem, request)
+        state, start_report = start_search(problem, request, cfg.control.start_velocity_windows)
     scene = problem.scene
     backend = make_backend(scene, cfg.control.samples, cfg.sim)
     last_save = [time.perf_counter()]
@@ -153,7 +158,9 @@ def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: Tra
     finally:
         backend.close()
     result = result_of(state)
-    return write_outputs(problem, root, cfg, result, start_report, render)
+    velocities = StartVelocities(problem.reference, problem.layout, cfg.control.start_velocity_windows)
+    chosen = velocities.describe(result.states[0], state.start_state, state.direction, state.start_frame)
+    return write_outputs(problem, root, cfg, result, start_report, render, chosen)
 
 
 def _in_frame_order(result: TrackResult) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -163,8 +170,9 @@ def _in_frame_order(result: TrackResult) -> tuple[np.ndarray, np.ndarray, np.nda
 
 
 def write_outputs(problem: TrackProblem, root: Path, cfg: RunConfig, result: TrackResult, start_report: dict,
-                  render: bool) -> dict:
-    """Every output file of the module table; returns the track.json content."""
+                  render: bool, start_velocities: str) -> dict:
+    """Every output file of the module table; returns the track.json content. ``start_velocities``:
+    which velocities the result's start state has (:meth:`StartVelocities.describe`)."""
     seq, layout, ref = problem.sequence, problem.layout, problem.reference
     t_all = seq.num_frames
     frames, states, contact = _in_frame_order(result)
@@ -200,6 +208,7 @@ def write_outputs(problem: TrackProblem, root: Path, cfg: RunConfig, result: Tra
         "backtracks": result.backtracks,
         "last_failed_window": last_failed_window(result),
         "start_state": start_report,
+        "start_velocities": start_velocities,
         "errors_against_input": errors_against_reference(problem, result),
         "last_frame_against_input": last_frame_errors(problem, result, cfg.task.termination),
         "notes": problem.notes,

@@ -41,6 +41,7 @@ from repho.control.config import TrackerConfig
 from repho.control.search import (CONTINUABLE, END, Progress, SamplingTracker, SearchState, deaths_text, new_search,
                                   result_of, rewind)
 from repho.control.result import TrackResult
+from repho.control.start_velocity import StartVelocities
 from repho.control.state_io import search_state_arrays, search_state_from_arrays
 from repho.errors import input_error
 from repho.recovery.buffers import DIRECTIONS, HAND_JOINTS, direction_name
@@ -128,16 +129,20 @@ class SearchTracker:
 
     def __init__(self, simulator: CandidateSimulator, cfg: TrackerConfig, reference: Reference,
                  targets_from_states: Callable[[np.ndarray], Targets], velocity_columns: slice,
-                 start_fix: StartFix, contact_point_distance: float, seed: int) -> None:
+                 start_fix: StartFix, contact_point_distance: float, seed: int,
+                 start_velocities: StartVelocities | None = None) -> None:
         """``simulator``: candidates on a backend of ``cfg.samples`` envs over ``reference``;
         ``targets_from_states``: (n, D) states -> :class:`Targets` (B_track updates);
         ``velocity_columns``: the state's velocity columns; ``start_fix``: applied to every start
-        state; ``contact_point_distance``: S.2 radius (m); ``seed``: of every search."""
+        state; ``contact_point_distance``: S.2 radius (m); ``seed``: of every search;
+        ``start_velocities``: the other velocities a search from a kinematic state starts with
+        (:mod:`repho.control.start_velocity`), None for none."""
         self.sim, self.cfg, self.reference = simulator, cfg, reference
         self.search = SamplingTracker(simulator, cfg)
         self.targets_from_states = targets_from_states
         self.velocity_columns = velocity_columns
         self.start_fix = start_fix
+        self.start_velocities = start_velocities
         self.contact_point_distance = float(contact_point_distance)
         self.seed = int(seed)
         self.num_frames = reference.num_frames
@@ -170,7 +175,10 @@ class SearchTracker:
             return entry.run
         if entry is None:
             # the search ends at the frame max_steps away (its window and look-ahead are cut there)
-            entry = CachedSearch(new_search(start, frame, frame + direction * max_steps, direction, self.seed),
+            alternatives = None if self.start_velocities is None else \
+                self.start_velocities.alternatives(np.asarray(state, dtype=np.float64), start, frame, direction)
+            entry = CachedSearch(new_search(start, frame, frame + direction * max_steps, direction, self.seed,
+                                            start_alternatives=alternatives),
                                  self.version[direction], None)
             self.cache.entries[key] = entry
         else:

@@ -234,15 +234,33 @@ def reference_qvel(seq: HOISequence, layout: StateLayout, hinges: np.ndarray, wi
     reconstruction's per-frame jitter does not become a start state's velocity
     (:attr:`repho.task.config.TaskConfig.state_velocity_window`). Hinge angles are unwrapped
     first (a hinge passing +-pi is not a full turn in one frame)."""
-    dt = 1.0 / seq.fps
-    qvel = np.zeros((seq.num_frames, layout.nv))
+    return _rates(layout, 1.0 / seq.fps, window, seq.root_pos, axis_angle_to_matrix(seq.joint_rot[:, 0]), hinges,
+                  seq.object_pos, seq.object_rot)
+
+
+def qvel_from_qpos(layout: StateLayout, qpos: np.ndarray, fps: float, window: int) -> np.ndarray:
+    """(T, nq) positions of consecutive frames -> (T, nv) their velocities as :func:`reference_qvel`
+    computes them from the sequence (the same fit over ``window`` frames; 0: at rest, all zero), for
+    the start states of other velocity estimates (:mod:`repho.control.start_velocity`)."""
+    qpos = np.asarray(qpos, dtype=np.float64)
+    if window == 0:
+        return np.zeros((qpos.shape[0], layout.nv))
+    r, o = layout.root_qpos, layout.object_qpos
+    return _rates(layout, 1.0 / fps, window, qpos[:, r : r + 3], quat_to_matrix(_unit(qpos[:, r + 3 : r + 7])),
+                  qpos[:, layout.hinge_qpos], qpos[:, o : o + 3], quat_to_matrix(_unit(qpos[:, o + 3 : o + 7])))
+
+
+def _rates(layout: StateLayout, dt: float, window: int, root_pos: np.ndarray, root_rot: np.ndarray,
+           hinges: np.ndarray, object_pos: np.ndarray, object_rot: np.ndarray) -> np.ndarray:
+    """(T, nv) the velocities of :func:`reference_qvel` from the per-frame quantities."""
+    qvel = np.zeros((root_pos.shape[0], layout.nv))
     r = layout.root_dof
-    qvel[:, r : r + 3] = smoothed_rate(seq.root_pos, dt, window)
-    qvel[:, r + 3 : r + 6] = smoothed(angular_velocity_local(axis_angle_to_matrix(seq.joint_rot[:, 0]), dt), window)
+    qvel[:, r : r + 3] = smoothed_rate(root_pos, dt, window)
+    qvel[:, r + 3 : r + 6] = smoothed(angular_velocity_local(root_rot, dt), window)
     qvel[:, layout.hinge_dof] = smoothed_rate(np.unwrap(hinges, axis=0), dt, window)
     o = layout.object_dof
-    qvel[:, o : o + 3] = smoothed_rate(seq.object_pos, dt, window)
-    qvel[:, o + 3 : o + 6] = smoothed(angular_velocity_local(seq.object_rot, dt), window)
+    qvel[:, o : o + 3] = smoothed_rate(object_pos, dt, window)
+    qvel[:, o + 3 : o + 6] = smoothed(angular_velocity_local(object_rot, dt), window)
     return qvel
 
 
