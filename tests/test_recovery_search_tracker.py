@@ -10,6 +10,7 @@ import numpy as np
 from repho.assets.scene import build_scene
 from repho.control.candidates import make_simulator
 from repho.control.config import TrackerConfig
+from repho.control.start_velocity import StartVelocities
 from repho.data.example import generate_example
 from repho.presets import resolve
 from repho.recovery.search_tracker import SearchTracker, cache_from_arrays
@@ -23,14 +24,16 @@ T = 16
 TC = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=1)
 
 
-def _tracker(tc: TrackerConfig = TC, first: int = 0) -> SearchTracker:
+def _tracker(tc: TrackerConfig = TC, first: int = 0, start_velocity_windows: tuple[int, ...] = ()) -> SearchTracker:
     cfg = resolve("cpu")
     seq = generate_example().slice(first, first + T)
     scene = build_scene(seq, cfg.scene)
     ref = build_reference(seq, scene, cfg.task)
     sim = make_simulator(make_backend(scene, tc.samples, SimConfig()), scene, ref, cfg.task, tc, cfg.sim.substeps)
-    return SearchTracker(sim, tc, ref, StateTargets(scene), StateLayout.from_scene(scene).qvel, lambda s: s,
-                         cfg.task.contact_point_distance, seed=0)
+    layout = StateLayout.from_scene(scene)
+    return SearchTracker(sim, tc, ref, StateTargets(scene), layout.qvel, lambda s: s,
+                         cfg.task.contact_point_distance, seed=0,
+                         start_velocities=StartVelocities(ref, layout, start_velocity_windows))
 
 
 def _start(tracker: SearchTracker) -> np.ndarray:
@@ -65,6 +68,30 @@ def test_a_target_change_invalidates_only_searches_that_read_it():
     tracker.set_tracking_target(1, np.array([8]), near, 1)
     rerun = tracker.rollout(0, _start(tracker), 1, 3)
     assert rerun is not run and tracker.stats.rollouts == 2 and tracker.cache.rewound == 1
+
+
+def test_a_search_from_a_kinematic_state_starts_with_the_other_velocities_one_from_a_physical_state_without():
+    tracker = _tracker(start_velocity_windows=(0, 9))
+    run = tracker.rollout(0, _start(tracker), 1, 3)
+    (first,) = tracker.cache.entries.values()
+    assert first.search.start_alternatives.shape == (2, run.rollout.states.shape[1])
+    physical = run.rollout.states[-1]  # a simulated state: its velocities are its own
+    tracker.rollout(int(run.rollout.frames[-1]), physical, 1, 3)
+    later = [e for e in tracker.cache.entries.values() if e is not first]
+    assert len(later) == 1 and later[0].search.start_alternatives is None
+
+
+def test_a_search_asked_for_from_one_of_its_start_alternatives_is_the_search_that_holds_it():
+    """A recovery buffer holds the start a search began from, which may be an alternative; asked
+    for from there (the result pass), the search that chose it goes on, no new one starts."""
+    tracker = _tracker(start_velocity_windows=(0, 9))
+    kinematic = _start(tracker)
+    cut = tracker.rollout(0, kinematic, 1, 9, budget_s=0.0)
+    (entry,) = tracker.cache.entries.values()
+    alternative = entry.search.start_alternatives[0]
+    again = tracker.rollout(0, alternative, 1, 9)
+    assert list(tracker.cache.entries.values()) == [entry] and tracker.cache.continued == 1
+    assert len(again.rollout.frames) > len(cut.rollout.frames)
 
 
 def _moved(tracker: SearchTracker, frame: int) -> np.ndarray:

@@ -17,6 +17,8 @@ buffer's simulated state) keeps its own velocities and has no alternatives.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from repho.sim.state import StateLayout, qvel_from_qpos
@@ -55,6 +57,22 @@ class StartVelocities:
                 alt[cols] = velocity
                 out.append(alt)
         return np.stack(out) if out else None
+
+    def canonical(self, given: np.ndarray, frame: int, direction: int,
+                  start_fix: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+        """The state a search from ``given`` at ``frame`` is asked for: the reference's kinematic
+        state there when ``given`` is one of its alternatives made valid by ``start_fix`` (a
+        recovery buffer holds the start a search began from, which may be an alternative, and
+        the search that chose it is the one to continue), else ``given`` itself."""
+        given = np.asarray(given, dtype=np.float64)
+        velocities = direction * self._qvel[:, frame]
+        if not any(np.array_equal(given[self.layout.qvel], v) for v in velocities):
+            return given
+        kinematic = self.reference.kinematic_states(np.array([frame]), direction)[0]
+        alternatives = self.alternatives(kinematic, start_fix(kinematic), frame, direction)
+        if alternatives is not None and any(np.array_equal(given, alt) for alt in alternatives):
+            return kinematic
+        return given
 
     def describe(self, result_start: np.ndarray, start: np.ndarray, direction: int, frame: int) -> str:
         """Which start a search's result began from: ``start`` (its start state) or one fit."""

@@ -161,7 +161,10 @@ class SearchTracker:
         """One search from ``state`` at ``frame`` (module doc), from the cache when it holds it;
         ``until_stuck``: it also stops at its next backtrack (and goes on from there when asked
         again)."""
-        start = self.start_fix(np.asarray(state, dtype=np.float64))
+        state = np.asarray(state, dtype=np.float64)
+        if self.start_velocities is not None:
+            state = self.start_velocities.canonical(state, frame, direction, self.start_fix)
+        start = self.start_fix(state)
         end = self.num_frames - 1 if direction == 1 else 0
         max_steps = int(min(max_steps, abs(end - frame)))
         key = RolloutCache.key(frame, direction, start, self.seed, max_steps)
@@ -176,7 +179,7 @@ class SearchTracker:
         if entry is None:
             # the search ends at the frame max_steps away (its window and look-ahead are cut there)
             alternatives = None if self.start_velocities is None else \
-                self.start_velocities.alternatives(np.asarray(state, dtype=np.float64), start, frame, direction)
+                self.start_velocities.alternatives(state, start, frame, direction)
             entry = CachedSearch(new_search(start, frame, frame + direction * max_steps, direction, self.seed,
                                             start_alternatives=alternatives),
                                  self.version[direction], None)
