@@ -120,7 +120,7 @@ def test_start_alternatives_survive_saving_and_rewinding():
     assert len(back.stack) == 1 and back.stack[0].nodes == [START, start_id(1)] and not back.nodes
 
 
-@pytest.mark.parametrize("windows", [(-1,), (0, 3, 5, 9)])
-def test_start_velocity_windows_are_counts_of_frames_fewer_than_the_elites(windows):
+@pytest.mark.parametrize("windows", [(-1,), (0, 1, 3, 5)])
+def test_start_velocity_windows_are_counts_of_frames_fewer_than_the_samples(windows):
     with pytest.raises(RephoError, match="start_velocity_windows"):
-        TrackerConfig(samples=16, elites=4, start_velocity_windows=windows)
+        TrackerConfig(samples=4, elites=2, start_velocity_windows=windows)

@@ -81,7 +81,8 @@ def test_a_label_search_centred_on_the_policy_keeps_its_action_when_it_samples_n
     scene = build_scene(seq, cfg.scene)
     ref = build_reference(seq, scene, cfg.task)
     env = TrackingEnv(make_backend(scene, 1, cfg.sim), ref, cfg.task)
-    still = dataclasses.replace(SMALL, samples=4, elites=2, rounds=1, sigmas=OffsetSigmas(0, 0, 0, 0, 0, 0, 0))
+    still = dataclasses.replace(SMALL, samples=4, elites=2, rounds=1, sigmas=OffsetSigmas(0, 0, 0, 0, 0, 0, 0),
+                                start_velocity_windows=())  # its searches start from simulated states
     search_backend = make_backend(scene, still.samples, cfg.sim)
     try:
         torch.manual_seed(0)

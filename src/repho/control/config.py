@@ -184,12 +184,16 @@ class TrackerConfig:
     cost's is ``cost.root_position``. 200 (four times the default) took the noisy table and
     plastic box 000 to their end where 50 stopped them, and stopped the noisy large box where 50
     did not (docs/tracking.md "A heavier root cost, tried")."""
-    start_velocity_windows: tuple[int, ...] = ()
+    start_velocity_windows: tuple[int, ...] = (0, 5, 9, 15)
     """Other velocities of a start state that is the reference's own (a search from the input's
     first frame; a recovery buffer's kinematic state): the same positions with the velocities of a
     local quadratic fit over each of these frame counts (0: at rest) start beside it as elites of
     the first boundary, and the cost of the first windows chooses (:mod:`repho.control.start_velocity`);
-    (): the start state alone."""
+    (): the start state alone. On by default: on the benchmark's draws 0 and 2 (``medium`` noise, 5
+    minutes) the baseline's SR-F rose from 61.2 to 72.6 and from 49.9 to 67.6 and the recovery's
+    from 66.8 to 73.3 (draw 0), the noisy chair reaching frames 147-168 instead of 18-48; SR-B fell
+    by one clip on each draw (plastic box 000 stops at frames 93-96); on the clean clips the runs
+    stayed within their seeds' spread (docs/tracking.md, "Start velocities chosen by the search")."""
     max_backtracks: int = 20
     """Windows the search may step back over the whole clip (the n-th failure at a frame steps n
     windows back, then searches them again wider)."""
@@ -274,9 +278,9 @@ class TrackerConfig:
             raise RephoError("control config: reach_max_shift and reach_smoothing_frames must be >= 0")
         if self.hand_sigma < 0 or self.squeeze_sigma < 0:
             raise RephoError("control config: hand_sigma and squeeze_sigma must be >= 0")
-        if any(w < 0 for w in self.start_velocity_windows) or len(self.start_velocity_windows) >= self.elites:
+        if any(w < 0 for w in self.start_velocity_windows) or len(self.start_velocity_windows) >= self.samples:
             raise RephoError(f"control config: start_velocity_windows: {self.start_velocity_windows}: frame counts "
-                             f">= 0 (0: at rest), fewer than elites ({self.elites}): each is an elite of the start")
+                             f">= 0 (0: at rest), fewer than samples ({self.samples}): each start draws candidates")
         if not 0 <= self.warm_decay <= 1:
             raise RephoError(f"control config: warm_decay: {self.warm_decay} must be in [0, 1]")
         if not 0 < self.refine_scale <= 1 or self.retry_sigma_scale < 1 or self.retry_sample_scale < 1:
