@@ -24,3 +24,16 @@ def example_scene():
     except ImportError as exc:  # the assets stage is built in parallel
         pytest.skip(f"repho.assets.scene not available yet ({exc})")
     return build_scene(example_sequence(), SceneConfig())
+
+
+@functools.lru_cache(maxsize=4)
+def example_slice_problem(first: int, frames: int):
+    """(cpu config, sequence, scene, reference) of frames ``first`` .. ``first + frames - 1`` of the example."""
+    from repho.assets.scene import build_scene
+    from repho.presets import resolve
+    from repho.task.reference import build_reference
+
+    cfg = resolve("cpu")
+    seq = example_sequence().slice(first, first + frames)
+    scene = build_scene(seq, cfg.scene)
+    return cfg, seq, scene, build_reference(seq, scene, cfg.task)

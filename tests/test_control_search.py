@@ -9,7 +9,6 @@ import functools
 import numpy as np
 import pytest
 
-from repho.assets.scene import build_scene
 from repho.control.candidates import BatchOutcome, make_simulator
 from repho.control.config import TrackerConfig
 from repho.control.offsets import interpolation_matrix, shifted_mean
@@ -17,12 +16,11 @@ from repho.control.result import replay_controls
 from repho.control.search import (END, START, YIELDED, Boundary, Node, SamplingTracker, _merge, farthest_node,
                                   new_search, result_of, rewind, warm_starts)
 from repho.control.state_io import load_search_state, save_search_state, search_state_arrays, search_state_from_arrays
-from repho.data.example import generate_example
 from repho.errors import RephoError
-from repho.presets import resolve
 from repho.sim.config import SimConfig
 from repho.sim.factory import make_backend
-from repho.task.reference import StateTargets, build_reference
+from repho.task.reference import StateTargets
+from sim_fixtures import example_slice_problem
 
 FRAMES = 10
 FIRST = 8
@@ -31,12 +29,8 @@ while the pelvis barely moves, and on frames 0-9 seeds 0 and 1 chose the same co
 SMALL = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=2)
 
 
-@functools.lru_cache(maxsize=1)
 def _problem():
-    cfg = resolve("cpu")
-    seq = generate_example().slice(FIRST, FIRST + FRAMES)
-    scene = build_scene(seq, cfg.scene)
-    return cfg, seq, scene, build_reference(seq, scene, cfg.task)
+    return example_slice_problem(FIRST, FRAMES)
 
 
 def _tracker(tc: TrackerConfig = SMALL, threads: int = 0, task=None):

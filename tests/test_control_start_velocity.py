@@ -3,37 +3,29 @@ search holding them chooses among them and stays exact."""
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import pytest
 
-from repho.assets.scene import build_scene
 from repho.control.candidates import make_simulator
 from repho.control.config import TrackerConfig
 from repho.control.result import replay_controls
 from repho.control.search import START, SamplingTracker, new_search, result_of, rewind, start_id
 from repho.control.start_velocity import StartVelocities
 from repho.control.state_io import search_state_arrays, search_state_from_arrays
-from repho.data.example import generate_example
 from repho.errors import RephoError
-from repho.presets import resolve
 from repho.sim.config import SimConfig
 from repho.sim.factory import make_backend
 from repho.sim.state import StateLayout, qvel_from_qpos, reference_states
-from repho.task.reference import build_reference
+from sim_fixtures import example_slice_problem
 
 FRAMES = 10
 FIRST = 8
 SMALL = TrackerConfig(samples=16, elites=4, window=3, lookahead=3, rounds=2)
 
 
-@functools.lru_cache(maxsize=1)
 def _problem():
-    cfg = resolve("cpu")
-    seq = generate_example().slice(FIRST, FIRST + FRAMES)
-    scene = build_scene(seq, cfg.scene)
-    return cfg, seq, scene, build_reference(seq, scene, cfg.task), StateLayout.from_scene(scene)
+    cfg, seq, scene, ref = example_slice_problem(FIRST, FRAMES)
+    return cfg, seq, scene, ref, StateLayout.from_scene(scene)
 
 
 @pytest.mark.parametrize("window", [1, 5, 9])
