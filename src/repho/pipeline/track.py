@@ -103,15 +103,15 @@ def build_track_problem(seq: HOISequence, cfg: RunConfig, prepared: bool = False
     return TrackProblem(seq, scene, StateLayout.from_scene(scene), reference, notes + list(reference.notes))
 
 
-def start_search(problem: TrackProblem, request: TrackRequest, windows: tuple[int, ...]) -> tuple[SearchState, dict]:
+def start_search(problem: TrackProblem, request: TrackRequest,
+                 velocities: StartVelocities) -> tuple[SearchState, dict]:
     """A new search from the input's first frame in the direction, its start state made valid, with
-    the other start velocities of ``windows`` (``control.start_velocity_windows``)."""
+    the other start velocities of ``velocities``."""
     t = problem.sequence.num_frames
     start, end = (0, t - 1) if request.direction == 1 else (t - 1, 0)
     raw = problem.reference.kinematic_states(np.array([start]), request.direction)[0]
     state, report = valid_start_state(problem.scene.model, problem.layout, raw)
-    alternatives = StartVelocities(problem.reference, problem.layout, windows).alternatives(
-        raw, state, start, request.direction)
+    alternatives = velocities.alternatives(raw, state, start, request.direction)
     return (new_search(state, start, end, request.direction, request.seed, start_alternatives=alternatives),
             report.to_json())
 
@@ -124,6 +124,7 @@ def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: Tra
     The search state is saved at a window boundary every ``checkpoint_every_s`` seconds (0: every
     window), at the end, and on Ctrl-C / SIGTERM."""
     root = folder.root
+    velocities = StartVelocities(problem.reference, problem.layout, cfg.control.start_velocity_windows)
     if resume:
         state = load_search_state(root / SEARCH_STATE)
         before = json.loads((root / TRACK_JSON).read_text()) if (root / TRACK_JSON).is_file() else {}
@@ -136,7 +137,7 @@ def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: Tra
         request = TrackRequest(state.direction, state.seed)
         state.stopped = "" if state.stopped != END else END
     else:
-        state, start_report = start_search(problem, request, cfg.control.start_velocity_windows)
+        state, start_report = start_search(problem, request, velocities)
     scene = problem.scene
     backend = make_backend(scene, cfg.control.samples, cfg.sim)
     last_save = [time.perf_counter()]
@@ -158,7 +159,6 @@ def track(problem: TrackProblem, folder: RunFolder, cfg: RunConfig, request: Tra
     finally:
         backend.close()
     result = result_of(state)
-    velocities = StartVelocities(problem.reference, problem.layout, cfg.control.start_velocity_windows)
     chosen = velocities.describe(result.states[0], state.start_state, state.direction, state.start_frame)
     return write_outputs(problem, root, cfg, result, start_report, render, chosen)
 
