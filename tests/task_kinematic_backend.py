@@ -84,9 +84,10 @@ class KinematicBackend:
     def get_state(self, env_ids=None):
         return self.state.copy() if env_ids is None else self.state[np.asarray(env_ids)].copy()
 
-    def step(self, targets):
+    def step(self, targets, env_ids=None):
         self.last_targets = targets
-        self.state[:, 0] = self.state[:, 0] + self.state[:, 1]
+        ids = slice(None) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
+        self.state[ids, 0] = self.state[ids, 0] + self.state[ids, 1]
 
     def frame(self, env_ids=None) -> Frame:
         if env_ids is not None:

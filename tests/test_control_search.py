@@ -372,3 +372,45 @@ def test_with_no_carried_plan_each_window_after_the_first_samples_around_the_ref
 def test_warm_decay_outside_zero_to_one_is_a_config_error():
     with pytest.raises(RephoError, match="warm_decay"):
         TrackerConfig(warm_decay=1.5)
+
+
+class _CountingBackend:
+    """Counts the env steps it simulates; ``every``: steps all envs whatever it is asked (the search
+    before it skipped the candidates out of the running)."""
+
+    def __init__(self, inner, every: bool):
+        self.inner, self.every, self.stepped = inner, every, 0
+        self.num_envs, self.scene, self.state_dim = inner.num_envs, inner.scene, inner.state_dim
+
+    def step(self, targets, env_ids=None):
+        ids = None if self.every else env_ids
+        self.inner.step(targets, ids)
+        self.stepped += self.num_envs if ids is None else len(ids)
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def test_candidates_out_of_the_running_are_not_simulated_and_the_search_is_unchanged():
+    """A candidate dropped in its window, or failed in its look-ahead, is no longer stepped: the
+    search is the one that steps them (bit-exact), with fewer env steps simulated, and its
+    control-step count is the steps simulated."""
+    cfg, _, scene, ref = _problem()
+    term = dataclasses.replace(cfg.task.termination, joints_threshold=0.06)  # many candidates die
+    task = dataclasses.replace(cfg.task, termination=term)
+    tc = SMALL.replace(max_backtracks=2)
+    runs = []
+    for every in (False, True):
+        backend = make_backend(scene, tc.samples, SimConfig(num_threads=0))
+        counting = _CountingBackend(backend, every)
+        try:
+            state = SamplingTracker(make_simulator(counting, scene, ref, task, tc, cfg.sim.substeps), tc).run(_start())
+        finally:
+            backend.close()
+        runs.append((state, result_of(state), counting.stepped))
+    (skip, a, skip_steps), (every, b, every_steps) = runs
+    np.testing.assert_array_equal(a.targets, b.targets)
+    np.testing.assert_array_equal(a.states, b.states)
+    assert skip.windows == every.windows and skip.backtracks == every.backtracks
+    assert skip_steps == skip.control_steps < every_steps
+

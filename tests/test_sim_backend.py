@@ -202,3 +202,25 @@ def test_persistent_and_per_thread_data_give_identical_runs():
         for name in SimFrame.__dataclass_fields__:
             torch.testing.assert_close(getattr(a, name), getattr(b, name), rtol=0, atol=0, msg=name)
     assert runs[0]._batch.persistent and not runs[1]._batch.persistent
+
+
+def test_stepping_some_envs_leaves_the_others_and_steps_them_as_a_full_step_would():
+    """step(targets, env_ids): the listed envs advance exactly as in a step of all envs (each env is
+    its own MjData), the others keep their state; the frame describes both."""
+    some, ref, frames = _setup()
+    full, _, _ = _setup()
+    before = some.get_state()
+    ids = np.array([3, 1])
+    some.step(_targets(ref, frames, 1), ids)
+    full.step(_targets(ref, frames, 1))
+    np.testing.assert_array_equal(some.get_state(ids), full.get_state(ids))
+    np.testing.assert_array_equal(some.get_state([0, 2]), before[[0, 2]])
+    f, g = some.frame(), full.frame()
+    torch.testing.assert_close(f.body_pos[[1, 3]], g.body_pos[[1, 3]], rtol=0, atol=0)
+    assert not torch.equal(f.body_pos[0], g.body_pos[0])
+    # the skipped envs step on later exactly as envs that were never interrupted from that state
+    some.step(_targets(ref, frames, 2))
+    fresh = MujocoCPUBackend(example_scene(), 1, SimConfig(num_threads=1))
+    fresh.set_state(np.array([0]), before[[0]])
+    fresh.step(_targets(ref, frames, 2)[[0]])
+    np.testing.assert_array_equal(some.get_state([0]), fresh.get_state())

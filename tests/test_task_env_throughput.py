@@ -36,8 +36,8 @@ class TimedBackend:
         self.seconds += time.perf_counter() - t
         return out
 
-    def step(self, targets):
-        return self._timed(self.inner.step, targets)
+    def step(self, targets, env_ids=None):
+        return self._timed(self.inner.step, targets, env_ids)
 
     def frame(self, env_ids=None):
         return self._timed(self.inner.frame, env_ids)

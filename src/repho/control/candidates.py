@@ -6,6 +6,13 @@ reaches plus the candidate's offset; then the S.6 rules (:mod:`repho.task.termin
 functions the tracking env uses) and the cost (:mod:`repho.control.cost`) are evaluated on the
 new state. A candidate that trips a rule (or goes non-finite) inside the window is dead; in the
 look-ahead it pays :attr:`repho.control.config.CostConfig.lookahead_failure` and stops counting.
+
+Only candidates whose result can still matter are simulated: a dead one, and one that failed in its
+look-ahead, are no longer stepped (their rows are never read again), so the search is the one that
+steps every candidate to the end, bit-exact (tested). Where the search is stuck, most candidates
+die early: on the first 100 frames of the ``medium`` noisy plastic box 000 (6 backtracks) it
+simulated 0.45 of the candidate steps and took 175 s against 333 (docs/tracking.md, "Candidates
+out of the running").
 """
 
 from __future__ import annotations
@@ -86,9 +93,11 @@ class CandidateSimulator:
         self.dt = 1.0 / reference.fps
         self.root_velocity = root_velocity_table(reference)
         self.physics_steps = 0
-        """Physics steps simulated so far (candidates x control steps x substeps)."""
+        """Physics steps simulated so far (candidate control steps x substeps)."""
         self.control_steps = 0
-        """Candidate control steps simulated so far."""
+        """Candidate control steps simulated so far: a candidate is stepped while its result can
+        count (alive in its window, not yet failed in its look-ahead), so a batch of n candidates
+        over H steps simulates at most n x H."""
 
     def targets_changed(self) -> None:
         """Call after the reference's targets were replaced (B_track update): the reference root
@@ -166,13 +175,18 @@ class CandidateSimulator:
         step_cost = np.empty((n, window))
         counters_out = np.empty((n, 2), dtype=np.int64)
         d = int(direction_index(direction))
+        simulated = 0
         for k in range(horizon):
             reached = frame + direction * (k + 1)
             f = torch.full((e,), reached, dtype=torch.long)
             targets = self.nominal_targets(reached, direction)[None] + offsets[pad, k]
             if bias is not None:
                 targets = targets + bias[pad]
-            self.backend.step(targets)
+            # only candidates whose result can still count are simulated: alive in the window, still
+            # scored in the look-ahead, not padding (the others' rows are stale and never read)
+            active = np.flatnonzero((alive if k < window else counting).numpy() & (ids < n))
+            self.backend.step(targets, active)
+            simulated += active.size
             sim = self.backend.frame()
             phys = phys_state_from_frame(sim, ref.field)
             rf = ref.frames(f, dirs)
@@ -214,8 +228,8 @@ class CandidateSimulator:
                 root_total += torch.where(counting & ~failed, self.cost.lookahead_weight * root, torch.zeros_like(root))
                 total += fail_now.double() * self.cost.lookahead_failure
                 counting &= ~failed
-        self.control_steps += e * horizon
-        self.physics_steps += e * horizon * self.substeps
+        self.control_steps += simulated
+        self.physics_steps += simulated * self.substeps
         return BatchOutcome(
             cost=total[:n].numpy().copy(), alive=alive[:n].numpy().copy(), failed_rule=rule_hit[:n].copy(),
             targets=targets_out, states=states_out, hand_contact=contact_out, step_cost=step_cost,

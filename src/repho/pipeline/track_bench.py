@@ -35,6 +35,7 @@ def tracker_throughput(problem: TrackProblem, cfg: RunConfig, repeats: int = 3, 
     sim = make_simulator(backend, scene, ref, cfg.task, tc, cfg.sim.substeps)
     nstep = horizon * cfg.sim.substeps
     best = {"ours_wall": np.inf, "ours_cpu": np.inf, "raw_wall": np.inf, "raw_cpu": np.inf}
+    before = sim.physics_steps
     try:
         for _ in range(repeats):
             raw_wall, raw_cpu = raw_rollout_seconds(scene, states, targets, nstep, threads)
@@ -45,11 +46,12 @@ def tracker_throughput(problem: TrackProblem, cfg: RunConfig, repeats: int = 3, 
                     "raw_wall": min(best["raw_wall"], raw_wall), "raw_cpu": min(best["raw_cpu"], raw_cpu)}
     finally:
         backend.close()
-    physics = n * nstep
+    raw = n * nstep
+    ours = (sim.physics_steps - before) / repeats  # a candidate that dies is no longer stepped
     return {
         "candidates": n, "control_steps_per_candidate": horizon, "threads": threads,
-        "tracker_physics_steps_per_s": physics / best["ours_wall"],
-        "raw_physics_steps_per_s": physics / best["raw_wall"],
-        "ratio": best["raw_wall"] / best["ours_wall"],
-        "cpu_ratio": best["raw_cpu"] / best["ours_cpu"],
+        "tracker_physics_steps_per_s": ours / best["ours_wall"],
+        "raw_physics_steps_per_s": raw / best["raw_wall"],
+        "ratio": (ours / best["ours_wall"]) / (raw / best["raw_wall"]),
+        "cpu_ratio": (ours / best["ours_cpu"]) / (raw / best["raw_cpu"]),
     }

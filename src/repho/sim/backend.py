@@ -71,8 +71,11 @@ class SimBackend(Protocol):
     def get_state(self, env_ids: np.ndarray | None = None) -> np.ndarray:
         """(n, state_dim) float64 copy of the states of ``env_ids`` (all envs when None)."""
 
-    def step(self, targets: torch.Tensor | np.ndarray) -> None:
-        """One control step (Table S.1: 2 substeps of 1/60 s) towards hinge targets (E, 153)."""
+    def step(self, targets: torch.Tensor | np.ndarray, env_ids: np.ndarray | None = None) -> None:
+        """One control step (Table S.1: 2 substeps of 1/60 s) towards hinge targets (E, 153).
+
+        ``env_ids`` (n,): step only these envs; the others keep their state (their frame rows
+        describe it, their contact forces those of their last step). None: all envs."""
 
     def frame(self, env_ids: np.ndarray | None = None) -> SimFrame:
         """The current :class:`SimFrame` of all envs (cached until the next step / set_state), or of

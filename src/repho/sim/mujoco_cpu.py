@@ -152,21 +152,31 @@ class MujocoCPUBackend:
 
     # --- stepping ----------------------------------------------------------------------------
 
-    def step(self, targets: torch.Tensor | np.ndarray) -> None:
-        """One control step: ``SimConfig.substeps`` physics steps with PD targets (E, 153)."""
+    def step(self, targets: torch.Tensor | np.ndarray, env_ids: np.ndarray | None = None) -> None:
+        """One control step: ``SimConfig.substeps`` physics steps with PD targets (E, 153), of all
+        envs or of ``env_ids`` only (the others keep their state; each env is its own ``MjData``, so
+        a stepped env's result does not depend on which others were stepped)."""
         if isinstance(targets, torch.Tensor):
             targets = targets.detach().cpu().numpy()  # a view; the copy into ctrl casts to float64
         targets = np.asarray(targets)
         if targets.shape != (self.num_envs, NUM_ACTUATORS):
             raise ValueError(f"targets: shape {targets.shape}, expected ({self.num_envs}, {NUM_ACTUATORS})")
-        self._ctrl[:] = targets
-        live = np.flatnonzero(self._finite)
+        if env_ids is None:
+            self._ctrl[:] = targets
+            live = np.flatnonzero(self._finite)
+        else:
+            ids = np.unique(np.asarray(env_ids, dtype=np.int64).reshape(-1))
+            self._ctrl[ids] = targets[ids]
+            live = ids[self._finite[ids]]
         if live.size:
             stage = int(mujoco.mjtStage.mjSTAGE_VEL)
             sel = None if live.size == self.num_envs else live
             self._run(lambda s: self._batch.step(s, nstep=self.cfg.substeps, stage=stage), sel)
             self._finite[live] &= self._healthy(live)
-        self._forces_valid[:] = True
+        if env_ids is None:
+            self._forces_valid[:] = True
+        else:
+            self._forces_valid[ids] = True
         self._frame = None
 
     def _run(self, call, ids: np.ndarray | None) -> None:
