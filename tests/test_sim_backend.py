@@ -205,8 +205,8 @@ def test_persistent_and_per_thread_data_give_identical_runs():
 
 
 def test_stepping_some_envs_leaves_the_others_and_steps_them_as_a_full_step_would():
-    """step(targets, env_ids): the listed envs advance exactly as in a step of all envs (each env is
-    its own MjData), the others keep their state; the frame describes both."""
+    """step(targets, env_ids): the listed envs advance exactly as in a step of all envs (a step
+    depends only on the env's own state row), the others keep their state; the frame describes both."""
     some, ref, frames = _setup()
     full, _, _ = _setup()
     before = some.get_state()

@@ -154,8 +154,8 @@ class MujocoCPUBackend:
 
     def step(self, targets: torch.Tensor | np.ndarray, env_ids: np.ndarray | None = None) -> None:
         """One control step: ``SimConfig.substeps`` physics steps with PD targets (E, 153), of all
-        envs or of ``env_ids`` only (the others keep their state; each env is its own ``MjData``, so
-        a stepped env's result does not depend on which others were stepped)."""
+        envs or of ``env_ids`` only (the others keep their state; a step depends only on the env's own
+        state row, so a stepped env's result does not depend on which others were stepped)."""
         if isinstance(targets, torch.Tensor):
             targets = targets.detach().cpu().numpy()  # a view; the copy into ctrl casts to float64
         targets = np.asarray(targets)
