@@ -413,4 +413,3 @@ def test_candidates_out_of_the_running_are_not_simulated_and_the_search_is_uncha
     np.testing.assert_array_equal(a.states, b.states)
     assert skip.windows == every.windows and skip.backtracks == every.backtracks
     assert skip_steps == skip.control_steps < every_steps
-

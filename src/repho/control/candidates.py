@@ -175,6 +175,7 @@ class CandidateSimulator:
         step_cost = np.empty((n, window))
         counters_out = np.empty((n, 2), dtype=np.int64)
         d = int(direction_index(direction))
+        real = ids < n  # the padding repeats candidate 0 and is never stepped
         simulated = 0
         for k in range(horizon):
             reached = frame + direction * (k + 1)
@@ -183,8 +184,8 @@ class CandidateSimulator:
             if bias is not None:
                 targets = targets + bias[pad]
             # only candidates whose result can still count are simulated: alive in the window, still
-            # scored in the look-ahead, not padding (the others' rows are stale and never read)
-            active = np.flatnonzero((alive if k < window else counting).numpy() & (ids < n))
+            # scored in the look-ahead (the others' rows are stale and never read)
+            active = np.flatnonzero((alive if k < window else counting).numpy() & real)
             self.backend.step(targets, active)
             simulated += active.size
             sim = self.backend.frame()

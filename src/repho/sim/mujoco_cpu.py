@@ -161,22 +161,15 @@ class MujocoCPUBackend:
         targets = np.asarray(targets)
         if targets.shape != (self.num_envs, NUM_ACTUATORS):
             raise ValueError(f"targets: shape {targets.shape}, expected ({self.num_envs}, {NUM_ACTUATORS})")
-        if env_ids is None:
-            self._ctrl[:] = targets
-            live = np.flatnonzero(self._finite)
-        else:
-            ids = np.unique(np.asarray(env_ids, dtype=np.int64).reshape(-1))
-            self._ctrl[ids] = targets[ids]
-            live = ids[self._finite[ids]]
+        ids = slice(None) if env_ids is None else np.unique(np.asarray(env_ids, dtype=np.int64).reshape(-1))
+        self._ctrl[ids] = targets[ids]
+        live = np.flatnonzero(self._finite) if env_ids is None else ids[self._finite[ids]]
         if live.size:
             stage = int(mujoco.mjtStage.mjSTAGE_VEL)
             sel = None if live.size == self.num_envs else live
             self._run(lambda s: self._batch.step(s, nstep=self.cfg.substeps, stage=stage), sel)
             self._finite[live] &= self._healthy(live)
-        if env_ids is None:
-            self._forces_valid[:] = True
-        else:
-            self._forces_valid[ids] = True
+        self._forces_valid[ids] = True
         self._frame = None
 
     def _run(self, call, ids: np.ndarray | None) -> None:
