@@ -15,7 +15,8 @@ from repho.errors import RephoError
 from repho.eval.config import METRICS
 from repho.eval.noise import add_noise
 from repho.pipeline.batch import batch
-from repho.pipeline.benchmark import BenchmarkPlan, benchmark, clip_names, plan_jobs, prepare_inputs, write_report
+from repho.pipeline.benchmark import (BenchmarkPlan, benchmark, clip_names, draw_plans, plan_jobs, prepare_inputs,
+                                     write_draws_report, write_report)
 from repho.pipeline.jobs import METRICS_JSON, Job, Resources, run_job, run_jobs
 from repho.pipeline.methods import check_methods
 from repho.pipeline.run_result import RESULT_NPZ, write_run_result
@@ -119,13 +120,15 @@ def test_benchmark_all_methods_with_tiny_budgets(tmp_path):
         assert 0.0 <= row["sr_f"] <= 100.0
 
 
-def _synthetic_runs(tmp_path):
+def _synthetic_runs(tmp_path, masks=None):
     """A clip and three finished run folders: kinematic (all frames), baseline (simulated 0-11, then
-    fallback), recover (pieces 0-4 and 6-24, fallback at 5 and from 25)."""
+    fallback), recover (pieces 0-4 and 6-24, fallback at 5 and from 25); ``masks``: other simulated
+    frames of baseline and recover."""
     gt = box_sequence(num_frames=30)
+    tmp_path.mkdir(parents=True, exist_ok=True)
     gt_path, noisy_path = save(gt, tmp_path / "gt.npz"), save(add_noise(gt, "low", 0), tmp_path / "noisy.npz")
     noisy = load(noisy_path)
-    masks = {"baseline": np.arange(30) < 12, "recover": (np.arange(30) < 25) & (np.arange(30) != 5)}
+    masks = masks or {"baseline": np.arange(30) < 12, "recover": (np.arange(30) < 25) & (np.arange(30) != 5)}
     jobs = []
     for k, method in enumerate(("kinematic", "baseline", "recover")):
         run_dir = tmp_path / "runs" / method / "clip"
@@ -180,3 +183,62 @@ def test_cached_evaluations_of_an_older_version_are_redone(tmp_path):
     path.write_text(json.dumps(old))
     again = run_job(jobs[2], 1.0, None, CPU, SMALL)
     assert again == payloads[2] and json.loads(path.read_text())["coverage"] == pytest.approx(80.0)
+
+
+def test_draws_pool_every_run_and_list_each_draw(tmp_path):
+    methods = ("kinematic", "baseline", "recover")
+    first = _synthetic_runs(tmp_path / "d0")  # baseline 0-11, recover counted 6-24
+    second = _synthetic_runs(tmp_path / "d1", {"baseline": np.ones(30, bool), "recover": np.arange(30) < 25})
+    tables = [write_report(tmp_path / f"d{d}" / "report", methods, jobs, payloads, {"clip": 30.0}, "t", SMALL)
+              for d, (jobs, payloads) in enumerate((first, second))]
+    jobs = [dataclasses.replace(job, name=f"draw{d}/clip") for d, (js, _) in enumerate((first, second)) for job in js]
+    plan = BenchmarkPlan(clips=(tmp_path / "d0" / "gt.npz",), noise="low", seed=3, budget_minutes=1.0,
+                         methods=methods, out=tmp_path / "pooled", init=None, preset="cpu", draws=2)
+    table = write_draws_report(plan, jobs, first[1] + second[1], tables, SMALL)
+    rows = table["methods"]
+    assert rows["baseline"]["sequences"] == 2 and rows["baseline"]["sr_b"] == pytest.approx(50.0)
+    assert rows["baseline"]["sr_f"] == pytest.approx(100 * (12 + 30) / 60)
+    assert rows["recover"]["sr_b"] == 0.0 and rows["recover"]["sr_f"] == pytest.approx(100 * (19 + 25) / 60)
+    assert rows["recover"]["accuracy_frames"] == 19 + 25
+    assert [d["seed"] for d in table["per_draw"]["baseline"]] == [3, 4]
+    assert [d["sr_f"] for d in table["per_draw"]["recover"]] == pytest.approx([100 * 19 / 30, 100 * 25 / 30])
+    assert table["intersection"]["recover"]["segments"] == {"draw0/clip": [6, 11], "draw1/clip": [0, 24]}
+    md = (tmp_path / "pooled" / "table.md").read_text()
+    assert "2 noise draws (seeds 3-4)" in md and "| draw 0 (seed 3) | draw 1 (seed 4) |" in md
+    assert "| baseline | 0.0 / 40.0 | 100.0 / 100.0 | 40.0-100.0 |" in md
+    assert "| draw1/clip | recover | 0 | 24 | 0-24 |" in (tmp_path / "pooled" / "segments.md").read_text()
+    assert (tmp_path / "pooled" / "plots" / "methods.png").stat().st_size > 1000
+
+
+def test_benchmark_draws_are_one_draw_benchmarks_in_their_folders(tmp_path):
+    import ray
+
+    save(box_sequence(num_frames=20), tmp_path / "clip.npz")
+    plan = dataclasses.replace(_plan(tmp_path, [tmp_path / "clip.npz"]), seed=5, draws=2)
+    assert [(p.seed, p.out.name, p.draws) for p in draw_plans(plan)] == [(5, "draw0", 1), (6, "draw1", 1)]
+    resources = Resources(cpus_per_job=1, gpus_per_job=0, address=None, local_cpus=1)
+    done = []
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    try:
+        table = benchmark(plan, resources, SMALL, on_done=lambda job, payload: done.append(job.name))
+    finally:
+        ray.shutdown()
+    out = plan.out
+    assert sorted(done) == ["draw0/clip", "draw1/clip"] and table["methods"]["kinematic"]["sequences"] == 2
+    gt = load(tmp_path / "clip.npz")
+    for d in range(2):
+        noisy = load(out / f"draw{d}" / "inputs" / "clip" / "noisy.npz")
+        np.testing.assert_array_equal(noisy.root_pos, add_noise(gt, "low", 5 + d).root_pos)
+        one = json.loads((out / f"draw{d}" / "table.json").read_text())
+        assert one["methods"]["kinematic"]["sequences"] == 1 and "draws" not in one["title"]
+    assert not (out / "runs").exists() and "| kinematic | 100.0 / 100.0 | 100.0 / 100.0 |" in (out / "table.md").read_text()
+
+
+def test_bad_draws_stop_before_any_work(tmp_path):
+    save(box_sequence(num_frames=20), tmp_path / "clip.npz")
+    resources = Resources(cpus_per_job=1, gpus_per_job=0, address=None, local_cpus=1)
+    for draws, noise, match in ((0, "low", "at least 1"), (2, "none", "one draw")):
+        plan = dataclasses.replace(_plan(tmp_path, [tmp_path / "clip.npz"]), draws=draws, noise=noise)
+        with pytest.raises(RephoError, match=f"--draws: .*{match}"):
+            benchmark(plan, resources, SMALL)
+        assert not plan.out.exists()

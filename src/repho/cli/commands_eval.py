@@ -103,6 +103,8 @@ def register(app: typer.Typer) -> None:
         out: Path = typer.Option(..., "--out", help="Output folder (resumable)."),
         init: Path = typer.Option(None, "--init", help="The learning methods' pi_pre. " + INIT_HELP),
         seed: int = typer.Option(0, "--seed", help="Noise seed (clip k uses seed + k)."),
+        draws: int = typer.Option(1, "--draws", help="Noise draws: draw d is the benchmark with --seed SEED+d, "
+                                  "in OUT/draw<d>; OUT/table.md pools them."),
         preset: str = typer.Option("cpu", "--preset", help="Config preset of the methods."),
         overrides: list[str] = typer.Option([], "--set", help=METHODS_SET_HELP),
         address: str = typer.Option(None, "--address", help="Ray cluster address (default: a local Ray)."),
@@ -117,7 +119,7 @@ def register(app: typer.Typer) -> None:
 
         plan = BenchmarkPlan(clips=_paths(clips, ctx.args), noise=noise, seed=seed, budget_minutes=budget,
                              methods=_methods(methods), out=out, init=init, preset=preset,
-                             overrides=_overrides(overrides), body_models=body_models)
+                             overrides=_overrides(overrides), body_models=body_models, draws=draws)
         table = benchmark(plan, _resources(address, cpus, cpus_per_run, gpus_per_run), on_done=_progress)
         emit(table, as_json, [(out / "table.md").read_text().rstrip()])
 

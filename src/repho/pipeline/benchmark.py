@@ -12,13 +12,17 @@ evaluations are kept)::
     DIR/segments.md                         the counted successful segment per (clip, method), as
                                             Table S.5, and its intersection with the baseline's, as S.6
     DIR/plots/                              bars per method, per-clip error curves and contact timelines
+
+With several noise draws (``--draws N``) every draw is such a folder, ``DIR/draw<d>/`` (the folder
+``--seed S+d`` alone would write), and ``DIR/table.md`` / ``DIR/table.json`` / ``DIR/plots/methods.png``
+pool them: each method over every (draw, clip) run, and its SR-B / SR-F per draw beside the pooled one.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,7 +31,7 @@ from repho.data.sequence import load, save
 from repho.errors import RephoError
 from repho.eval import plots
 from repho.eval.config import METRICS, MetricConfig
-from repho.eval.noise import add_noise, check_level
+from repho.eval.noise import NO_NOISE, add_noise, check_level
 from repho.eval.report import INTERSECTION_COLUMNS, SequenceEvaluation, aggregate, aggregate_accuracy, markdown_table
 from repho.eval.success import counted_segment, intersection, segments
 from repho.pipeline.evaluate import accuracy_on_run
@@ -66,7 +70,7 @@ class BenchmarkPlan:
     noise: str
     """Noise level (``low``, ``medium``, ``high``)."""
     seed: int
-    """Noise seed (clip k uses ``seed + k``)."""
+    """Noise seed (clip k uses ``seed + k``; with :attr:`draws`, draw d's clip k ``seed + d + k``)."""
     budget_minutes: float
     """Wall-clock budget per (clip, method) run, minutes (the same for every method)."""
     methods: tuple[str, ...]
@@ -81,6 +85,9 @@ class BenchmarkPlan:
     """Dotted-key config overrides (``--set``) on top of ``preset``, the same for every method."""
     body_models: Path | None = None
     """SMPL-H model folder: human metrics on the SMPL-H mesh (None: the humanoid's collision geoms)."""
+    draws: int = 1
+    """Noise draws: draw d is the benchmark with noise seed ``seed + d`` in ``out/draw<d>``, and
+    ``out``'s table pools them (1: one draw, in ``out`` itself)."""
 
 
 def config_label(preset: str, overrides: dict[str, Any]) -> str:
@@ -229,22 +236,102 @@ def write_report(out: Path, methods: tuple[str, ...], jobs: list[Job], payloads:
     return table
 
 
+DRAWS_NOTE = (
+    "Pooled over the draws: SR-B over every (draw, clip) run, SR-F over all their frames, 3D metrics "
+    "weighted by scored frames, plausibility averaged over the runs (each draw's own table is in its "
+    "folder). Per draw: SR-B / SR-F of that draw alone; the range is the lowest and highest SR-F."
+)
+"""Explanation printed under the pooled tables of a several-draw table.md."""
+
+
+def _per_draw_markdown(methods: tuple[str, ...], per_draw: dict[str, list[dict[str, Any]]]) -> str:
+    seeds = [d["seed"] for d in next(iter(per_draw.values()))]
+    lines = ["| Method | " + " | ".join(f"draw {k} (seed {s})" for k, s in enumerate(seeds)) + " | SR-F range |",
+             "|---|" + "---:|" * (len(seeds) + 1)]
+    for method in methods:
+        draws = per_draw[method]
+        cells = [f"{d['sr_b']:.1f} / {d['sr_f']:.1f}" for d in draws]
+        srf = [d["sr_f"] for d in draws]
+        lines.append(f"| {method} | " + " | ".join(cells) + f" | {min(srf):.1f}-{max(srf):.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_draws_report(plan: BenchmarkPlan, jobs: list[Job], payloads: list[dict[str, Any]],
+                       tables: list[dict[str, Any]], cfg: MetricConfig = METRICS) -> dict[str, Any]:
+    """The pooled table.md, table.json, segments.md and plots/methods.png of a several-draw benchmark
+    in ``plan.out``; returns the table.json content.
+
+    ``jobs``: every draw's jobs, named ``draw<d>/<clip>``, with their ``payloads``; ``tables``: each
+    draw's own table.json content, in draw order. The Table 2 block is rescored on the pooled runs
+    (each draw's folder holds its own)."""
+    evaluations = [_evaluation(job, payload) for job, payload in zip(jobs, payloads)]
+    rows = {m: aggregate([ev for job, ev in zip(jobs, evaluations) if job.method == m]) for m in plan.methods}
+    block = intersection_block(jobs, evaluations, cfg, plan.body_models)
+    per_draw = {m: [{"seed": plan.seed + d, "sr_b": t["methods"][m]["sr_b"], "sr_f": t["methods"][m]["sr_f"]}
+                    for d, t in enumerate(tables)] for m in plan.methods}
+    title = _title(plan, len(plan.clips))
+    table = {
+        "title": title,
+        "draws": [{"seed": plan.seed + d, "folder": f"draw{d}"} for d in range(plan.draws)],
+        "methods": rows,
+        "per_draw": per_draw,
+        "intersection": block,
+        "sequences": {f"{job.method}/{job.name}": payload for job, payload in zip(jobs, payloads)},
+    }
+    out = Path(plan.out)
+    write_text_atomic(out / "table.json", json.dumps(table, indent=2, default=float) + "\n")
+    write_text_atomic(out / "table.md", f"# {title}\n\n"
+                      "## Each method on its own successful segment, all draws (Table 1 protocol)\n\n" +
+                      markdown_table(rows) + "\n## SR-B / SR-F per draw\n\n" +
+                      _per_draw_markdown(plan.methods, per_draw) + "\n" + DRAWS_NOTE + " " + TABLE1_NOTE +
+                      "\n\n" + _table2_markdown(block))
+    write_text_atomic(out / "segments.md", _segments_markdown(jobs, evaluations, block))
+    plots.plot_method_bars(rows, out / "plots" / "methods.png")
+    return table
+
+
+def draw_plans(plan: BenchmarkPlan) -> list[BenchmarkPlan]:
+    """The one-draw benchmarks of ``plan``: itself for one draw, else draw d with noise seed
+    ``seed + d`` in ``out/draw<d>``."""
+    if plan.draws == 1:
+        return [plan]
+    return [replace(plan, seed=plan.seed + d, out=Path(plan.out) / f"draw{d}", draws=1) for d in range(plan.draws)]
+
+
+def _title(plan: BenchmarkPlan, clips: int) -> str:
+    draws = "" if plan.draws == 1 else f", {plan.draws} noise draws (seeds {plan.seed}-{plan.seed + plan.draws - 1})"
+    return (f"Benchmark: {clips} clips, noise {plan.noise}{draws}, budget {plan.budget_minutes:g} min per run, "
+            f"{config_label(plan.preset, plan.overrides)}")
+
+
 def benchmark(plan: BenchmarkPlan, resources: Resources, cfg: MetricConfig = METRICS, on_done=None) -> dict[str, Any]:
-    """Run the whole benchmark (resumable) and return the table.json content."""
+    """Run the whole benchmark (resumable) and return the table.json content (with several draws,
+    the pooled one; every draw's own is in its folder). All runs of all draws share one Ray pool."""
     if not plan.clips:
         raise RephoError("--clips: give at least one clip")
     if plan.budget_minutes <= 0:
         raise RephoError(f"--budget: must be positive minutes, got {plan.budget_minutes}")
+    if plan.draws < 1:
+        raise RephoError(f"--draws: must be at least 1, got {plan.draws}")
+    if plan.draws > 1 and plan.noise == NO_NOISE:
+        raise RephoError(f"--draws: the clean clips (--noise {NO_NOISE}) have one draw, got {plan.draws}")
     check_methods(list(plan.methods))
     missing = [str(c) for c in plan.clips if not Path(c).exists()]
     if missing:
         raise RephoError(f"--clips: {missing[0]}: not found" + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""))
     run_cfg = resolve(plan.preset, plan.overrides)
-    inputs = prepare_inputs(plan)
-    jobs = plan_jobs(plan, inputs)
-    payloads = run_jobs(jobs, plan.budget_minutes * 60.0, plan.init, run_cfg, resources, cfg, on_done,
+    draws = [(one, prepare_inputs(one)) for one in draw_plans(plan)]
+    jobs = [plan_jobs(one, inputs) for one, inputs in draws]
+    pooled = [job if plan.draws == 1 else replace(job, name=f"draw{d}/{job.name}")
+              for d, draw_jobs in enumerate(jobs) for job in draw_jobs]
+    payloads = run_jobs(pooled, plan.budget_minutes * 60.0, plan.init, run_cfg, resources, cfg, on_done,
                         plan.body_models)
-    fps_of = {name: load(gt).fps for name, gt, _ in inputs}
-    title = (f"Benchmark: {len(inputs)} clips, noise {plan.noise}, budget {plan.budget_minutes:g} min per run, "
-             f"{config_label(plan.preset, plan.overrides)}")
-    return write_report(plan.out, plan.methods, jobs, payloads, fps_of, title, cfg, plan.body_models)
+    tables, start = [], 0
+    for (one, inputs), draw_jobs in zip(draws, jobs):
+        fps_of = {name: load(gt).fps for name, gt, _ in inputs}
+        tables.append(write_report(one.out, one.methods, draw_jobs, payloads[start:start + len(draw_jobs)], fps_of,
+                                   _title(one, len(inputs)), cfg, one.body_models))
+        start += len(draw_jobs)
+    if plan.draws == 1:
+        return tables[0]
+    return write_draws_report(plan, pooled, payloads, tables, cfg)
