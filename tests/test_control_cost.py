@@ -129,6 +129,33 @@ def test_a_negative_weight_or_an_onset_past_the_rule_is_refused():
         CostConfig(joints_margin=-1.0)
     with pytest.raises(RephoError, match="margin_onset"):
         CostConfig(margin_onset=1.0)
+    with pytest.raises(RephoError, match="'balance' is not a squared-distance term"):
+        CostConfig(robust_terms=("hands", "balance"))
+    with pytest.raises(RephoError, match="cost.robust_scale"):
+        CostConfig(robust_terms=("hands",), robust_scale=0.0)
+
+
+def test_pseudo_huber_is_the_square_near_zero_and_linear_in_the_distance_far_away():
+    s = 0.1
+    near = torch.tensor([1e-6, 1e-5])  # distances of 1 and 3 mm
+    far = torch.tensor([1.0, 4.0])  # 1 and 2 m, 10 and 20 x s
+    assert torch.allclose(C.pseudo_huber(near, s), near, rtol=1e-3)
+    assert torch.allclose(C.pseudo_huber(far, s), 2 * s * far.sqrt() - 2 * s * s, rtol=0.01)
+    assert torch.equal(C.pseudo_huber(torch.zeros(2), s), torch.zeros(2))
+    # s^2 (2 sqrt 2 - 2) at e = s^2: below the square, above its linear limit
+    assert math.isclose(float(C.pseudo_huber(torch.tensor([s * s]), s)), s * s * (2 * math.sqrt(2) - 2), rel_tol=1e-5)
+
+
+def test_robust_terms_change_only_the_terms_they_name():
+    names = C.TERMS
+    terms = {name: torch.tensor([0.25, 1e-6]) for name in names}
+    plain, robust = CostConfig(), CostConfig(robust_terms=("object_position", "hands"), robust_scale=0.1)
+    base, changed = C.weighted_sum(terms, plain), C.weighted_sum(terms, robust)
+    huber = C.pseudo_huber(torch.tensor([0.25, 1e-6]), 0.1)
+    expected = base - (plain.object_position + plain.hands) * (terms["hands"] - huber)
+    assert torch.allclose(changed, expected)
+    assert changed[0] < base[0]  # 0.5 m off: the robust terms pull less
+    assert torch.allclose(changed[1], base[1], rtol=1e-4)  # 1 mm off: the same
 
 
 def test_balance_term_costs_a_body_thrown_off_its_feet():

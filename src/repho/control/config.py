@@ -39,6 +39,12 @@ class OffsetSigmas:
                 raise RephoError(f"control config: sigmas.{f.name}: must be >= 0")
 
 
+DISTANCE_TERMS = ("pose", "root_position", "hands", "feet", "com", "object_position", "contact_point",
+                  "hand_object_distance")
+"""State terms of the cost that are squared distances (m^2): the ones :attr:`CostConfig.robust_terms`
+may name."""
+
+
 @dataclass(frozen=True)
 class CostConfig:
     """Weights of the per-step tracking cost (:func:`repho.control.cost.step_cost`). Each term is a
@@ -112,6 +118,15 @@ class CostConfig:
     """Where the margins start, as a fraction of the S.6 thresholds (0.6 x 0.5 m = 0.3 m)."""
     offset: float = 0.1
     """Mean squared PD-target offset (rad^2): prefer the reference's own targets when equal."""
+    robust_terms: tuple[str, ...] = ()
+    """Squared-distance terms (names in :data:`DISTANCE_TERMS`) scored robustly: a term's value e
+    (m^2) becomes the pseudo-Huber 2 s^2 (sqrt(1 + e / s^2) - 1) with s = :attr:`robust_scale`
+    (:func:`repho.control.cost.pseudo_huber`), equal to e near 0 and growing with the distance
+    instead of its square beyond s, so that a reference frame the simulation cannot reach (a noisy
+    object below the floor or off the hands) pulls the search less. Empty (the default): every
+    term squared."""
+    robust_scale: float = 0.1
+    """Metres: the distance s beyond which a term of :attr:`robust_terms` grows linearly."""
     lookahead_weight: float = 1.0
     """Factor on the cost of the look-ahead steps beyond the window."""
     lookahead_failure: float = 100.0
@@ -119,11 +134,17 @@ class CostConfig:
     candidate)."""
 
     def __post_init__(self) -> None:
-        negative = [f.name for f in dataclasses.fields(self) if getattr(self, f.name) < 0]
+        negative = [f.name for f in dataclasses.fields(self) if f.name != "robust_terms" and getattr(self, f.name) < 0]
         if negative:
             raise RephoError(f"control config: cost.{negative[0]}: must be >= 0")
         if min(self.support_ankle_height, self.support_toe_height) <= 0:
             raise RephoError("control config: cost.support_ankle_height and support_toe_height must be > 0")
+        unknown = [name for name in self.robust_terms if name not in DISTANCE_TERMS]
+        if unknown:
+            raise RephoError(f"control config: cost.robust_terms: {unknown[0]!r} is not a squared-distance term; "
+                             f"known: {list(DISTANCE_TERMS)}")
+        if self.robust_terms and self.robust_scale <= 0:
+            raise RephoError(f"control config: cost.robust_scale: must be > 0 metres, got {self.robust_scale}")
         if self.margin_onset >= 1:
             raise RephoError(f"control config: cost.margin_onset: {self.margin_onset} must be < 1 (a fraction of "
                              "the S.6 threshold)")

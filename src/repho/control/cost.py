@@ -96,9 +96,18 @@ def state_terms(
     }
 
 
+def pseudo_huber(squared: torch.Tensor, scale: float) -> torch.Tensor:
+    """(E,) squared distances e (m^2) -> 2 s^2 (sqrt(1 + e / s^2) - 1): e near 0, 2 s sqrt(e) far
+    beyond s (a distance cost, not a squared one). Computed as 2 e / (sqrt(1 + e / s^2) + 1), the
+    same value without float32's cancellation near 0."""
+    return 2.0 * squared / (torch.sqrt(1.0 + squared / (scale * scale)) + 1.0)
+
+
 def weighted_sum(terms: dict[str, torch.Tensor], cfg: CostConfig) -> torch.Tensor:
-    """(E,) sum over :data:`TERMS` of weight x term."""
-    return sum(getattr(cfg, name) * terms[name] for name in TERMS)
+    """(E,) sum over :data:`TERMS` of weight x term, the terms of ``cfg.robust_terms`` through
+    :func:`pseudo_huber`."""
+    return sum(getattr(cfg, name) * (pseudo_huber(terms[name], cfg.robust_scale) if name in cfg.robust_terms
+                                     else terms[name]) for name in TERMS)
 
 
 def rule_margin(distance: torch.Tensor, threshold: float, onset: float) -> torch.Tensor:
