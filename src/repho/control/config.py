@@ -124,7 +124,9 @@ class CostConfig:
     (:func:`repho.control.cost.pseudo_huber`), equal to e near 0 and growing with the distance
     instead of its square beyond s, so that a reference frame the simulation cannot reach (a noisy
     object below the floor or off the hands) pulls the search less. Empty (the default): every
-    term squared."""
+    term squared. Tried on the benchmark's noisy inputs (docs/tracking.md, "A robust cost on the
+    hands and the object, tried"): whole boxes where the default stopped, a chair lost where it
+    did not; not the default."""
     robust_scale: float = 0.1
     """Metres: the distance s beyond which a term of :attr:`robust_terms` grows linearly."""
     lookahead_weight: float = 1.0
