@@ -15,8 +15,8 @@ from repho.errors import RephoError
 from repho.eval.config import METRICS
 from repho.eval.noise import add_noise
 from repho.pipeline.batch import batch
-from repho.pipeline.benchmark import (BenchmarkPlan, benchmark, clip_names, draw_plans, plan_jobs, prepare_inputs,
-                                     write_draws_report, write_report)
+from repho.pipeline.benchmark import (BenchmarkPlan, _evaluation, benchmark, clip_names, draw_plans,
+                                     intersection_block, plan_jobs, prepare_inputs, write_draws_report, write_report)
 from repho.pipeline.jobs import METRICS_JSON, Job, Resources, run_job, run_jobs
 from repho.pipeline.methods import check_methods
 from repho.pipeline.run_result import RESULT_NPZ, write_run_result
@@ -194,7 +194,7 @@ def test_draws_pool_every_run_and_list_each_draw(tmp_path):
     jobs = [dataclasses.replace(job, name=f"draw{d}/clip") for d, (js, _) in enumerate((first, second)) for job in js]
     plan = BenchmarkPlan(clips=(tmp_path / "d0" / "gt.npz",), noise="low", seed=3, budget_minutes=1.0,
                          methods=methods, out=tmp_path / "pooled", init=None, preset="cpu", draws=2)
-    table = write_draws_report(plan, jobs, first[1] + second[1], tables, SMALL)
+    table = write_draws_report(plan, jobs, first[1] + second[1], tables)
     rows = table["methods"]
     assert rows["baseline"]["sequences"] == 2 and rows["baseline"]["sr_b"] == pytest.approx(50.0)
     assert rows["baseline"]["sr_f"] == pytest.approx(100 * (12 + 30) / 60)
@@ -203,6 +203,9 @@ def test_draws_pool_every_run_and_list_each_draw(tmp_path):
     assert [d["seed"] for d in table["per_draw"]["baseline"]] == [3, 4]
     assert [d["sr_f"] for d in table["per_draw"]["recover"]] == pytest.approx([100 * 19 / 30, 100 * 25 / 30])
     assert table["intersection"]["recover"]["segments"] == {"draw0/clip": [6, 11], "draw1/clip": [0, 24]}
+    # the draws' own blocks pooled, not scored again: what scoring the pooled runs gives
+    rescored = intersection_block(jobs, [_evaluation(j, p) for j, p in zip(jobs, first[1] + second[1])], SMALL)
+    assert table["intersection"] == rescored
     md = (tmp_path / "pooled" / "table.md").read_text()
     assert "2 noise draws (seeds 3-4)" in md and "| draw 0 (seed 3) | draw 1 (seed 4) |" in md
     assert "| baseline | 0.0 / 40.0 | 100.0 / 100.0 | 40.0-100.0 |" in md

@@ -136,7 +136,8 @@ class CostConfig:
     candidate)."""
 
     def __post_init__(self) -> None:
-        negative = [f.name for f in dataclasses.fields(self) if f.name != "robust_terms" and getattr(self, f.name) < 0]
+        negative = [f.name for f in dataclasses.fields(self)
+                    if isinstance(getattr(self, f.name), (int, float)) and getattr(self, f.name) < 0]
         if negative:
             raise RephoError(f"control config: cost.{negative[0]}: must be >= 0")
         if min(self.support_ankle_height, self.support_toe_height) <= 0:

@@ -148,7 +148,8 @@ def intersection_block(jobs: Sequence[Job], evaluations: Sequence[SequenceEvalua
     did not run.
 
     Returns method -> ``{"method": metrics, "baseline": metrics, "segments": clip -> [start, end]
-    or None}``.
+    or None, "clips": clip -> {"method": metrics, "baseline": metrics}}`` (``clips``: each clip's
+    pair, which the aggregates are made of).
     """
     baseline = {job.name: (job, ev) for job, ev in zip(jobs, evaluations) if job.method == BASELINE}
     if not baseline:
@@ -159,13 +160,39 @@ def intersection_block(jobs: Sequence[Job], evaluations: Sequence[SequenceEvalua
             continue
         base_job, base_ev = baseline[job.name]
         frames = intersection(ev.success, base_ev.success)
-        pair = pairs.setdefault(job.method, {"method": [], "baseline": [], "segments": {}})
+        pair = pairs.setdefault(job.method, {"segments": {}, "clips": {}})
         seg = counted_segment(frames)
         pair["segments"][job.name] = None if seg is None else [seg[0], seg[1] - 1]
-        pair["method"].append(accuracy_on_run(job.run_dir, job.gt_path, frames, cfg, body_models))
-        pair["baseline"].append(accuracy_on_run(base_job.run_dir, base_job.gt_path, frames, cfg, body_models))
-    return {m: {"method": aggregate_accuracy(p["method"]), "baseline": aggregate_accuracy(p["baseline"]),
-                "segments": p["segments"]} for m, p in pairs.items()}
+        pair["clips"][job.name] = {
+            "method": accuracy_on_run(job.run_dir, job.gt_path, frames, cfg, body_models),
+            "baseline": accuracy_on_run(base_job.run_dir, base_job.gt_path, frames, cfg, body_models),
+        }
+    return {m: _aggregated_pair(p) for m, p in pairs.items()}
+
+
+def _aggregated_pair(pair: dict[str, Any]) -> dict[str, Any]:
+    """One method's intersection entry from its ``segments`` and per-clip ``clips`` pairs."""
+    clips = pair["clips"].values()
+    return {"method": aggregate_accuracy([c["method"] for c in clips]),
+            "baseline": aggregate_accuracy([c["baseline"] for c in clips]),
+            "segments": pair["segments"], "clips": pair["clips"]}
+
+
+def pool_intersection_blocks(blocks: Sequence[dict[str, dict[str, Any]] | None],
+                             prefixes: Sequence[str]) -> dict[str, dict[str, Any]] | None:
+    """Several draws' :func:`intersection_block` results as one, each clip's pair as its draw scored
+    it, renamed ``prefix/clip`` (what :func:`intersection_block` gives on the pooled runs, without
+    scoring them again). None when the baseline did not run."""
+    if any(block is None for block in blocks):
+        return None
+    pooled: dict[str, dict[str, Any]] = {}
+    for prefix, block in zip(prefixes, blocks):
+        for method, pair in block.items():
+            entry = pooled.setdefault(method, {"segments": {}, "clips": {}})
+            for name, seg in pair["segments"].items():
+                entry["segments"][f"{prefix}/{name}"] = seg
+                entry["clips"][f"{prefix}/{name}"] = pair["clips"][name]
+    return {m: _aggregated_pair(p) for m, p in pooled.items()}
 
 
 def _table2_markdown(block: dict[str, dict[str, Any]] | None) -> str:
@@ -257,16 +284,16 @@ def _per_draw_markdown(methods: tuple[str, ...], per_draw: dict[str, list[dict[s
 
 
 def write_draws_report(plan: BenchmarkPlan, jobs: list[Job], payloads: list[dict[str, Any]],
-                       tables: list[dict[str, Any]], cfg: MetricConfig = METRICS) -> dict[str, Any]:
+                       tables: list[dict[str, Any]]) -> dict[str, Any]:
     """The pooled table.md, table.json, segments.md and plots/methods.png of a several-draw benchmark
     in ``plan.out``; returns the table.json content.
 
     ``jobs``: every draw's jobs, named ``draw<d>/<clip>``, with their ``payloads``; ``tables``: each
-    draw's own table.json content, in draw order. The Table 2 block is rescored on the pooled runs
-    (each draw's folder holds its own)."""
+    draw's own table.json content, in draw order. The Table 2 block pools the draws' own blocks
+    (:func:`pool_intersection_blocks`)."""
     evaluations = [_evaluation(job, payload) for job, payload in zip(jobs, payloads)]
     rows = {m: aggregate([ev for job, ev in zip(jobs, evaluations) if job.method == m]) for m in plan.methods}
-    block = intersection_block(jobs, evaluations, cfg, plan.body_models)
+    block = pool_intersection_blocks([t["intersection"] for t in tables], [f"draw{d}" for d in range(len(tables))])
     per_draw = {m: [{"seed": plan.seed + d, "sr_b": t["methods"][m]["sr_b"], "sr_f": t["methods"][m]["sr_f"]}
                     for d, t in enumerate(tables)] for m in plan.methods}
     title = _title(plan, len(plan.clips))
@@ -334,4 +361,4 @@ def benchmark(plan: BenchmarkPlan, resources: Resources, cfg: MetricConfig = MET
         start += len(draw_jobs)
     if plan.draws == 1:
         return tables[0]
-    return write_draws_report(plan, pooled, payloads, tables, cfg)
+    return write_draws_report(plan, pooled, payloads, tables)
