@@ -196,6 +196,11 @@ def test_fallback_pieces_sr_f_coverage_and_3d_metrics_on_the_counted_segment_onl
     again = accuracy_on_frames(pred, gt, ev.segment, SMALL)
     for key in ("human_cd_cm", "object_cd_cm", "mpjpe_cm", "object_rot_deg", "accel_err_ms2"):
         assert again[key] == pytest.approx(m[key], rel=1e-9), key
+    # without the Chamfer distances the other metrics are the same numbers
+    quick = accuracy_on_frames(pred, gt, ev.segment, SMALL, chamfer=False)
+    assert quick["human_cd_cm"] is None and quick["object_cd_cm"] is None and m["human_cd_cm"] > 0
+    for key in ("mpjpe_cm", "mpjpe_world_cm", "object_pos_cm", "object_rot_deg", "accel_err_ms2", "accuracy_frames"):
+        assert quick[key] == again[key], key
     # on other frames it scores those: the alignment is refitted there
     early = accuracy_on_frames(pred, gt, _mask(40, (0, 9)), SMALL)
     assert early["accuracy_frames"] == 9 and early["mpjpe_world_cm"] != pytest.approx(m["mpjpe_world_cm"])

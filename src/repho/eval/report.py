@@ -100,9 +100,11 @@ def _surfaces(pred: HOISequence, offsets_from: HOISequence, cfg: MetricConfig,
 
 
 def _accuracy(pred: HOISequence, gt: HOISequence | None, surface, obj: MeshSamples, pred_h: np.ndarray,
-              pred_pos: np.ndarray, frames: np.ndarray, cfg: MetricConfig) -> tuple[Metrics, Curves]:
+              pred_pos: np.ndarray, frames: np.ndarray, cfg: MetricConfig,
+              chamfer: bool = True) -> tuple[Metrics, Curves]:
     """3D metrics vs ``gt`` on the scored ``frames`` (indices) where the ground truth is valid
-    (VisTracker protocol), and ``accuracy_frames``, how many were scored; None / 0 without gt."""
+    (VisTracker protocol), and ``accuracy_frames``, how many were scored; None / 0 without gt.
+    ``chamfer=False`` leaves the two Chamfer distances None (they take most of the time)."""
     metrics: Metrics = {**dict.fromkeys(ACCURACY_KEYS), "accuracy_frames": 0}
     curves: Curves = {}
     if gt is not None and gt.valid is not None:
@@ -118,16 +120,18 @@ def _accuracy(pred: HOISequence, gt: HOISequence | None, surface, obj: MeshSampl
     os_ = max(1, pred_o.shape[1] // cfg.align_samples)
     sims = align_windows([pred_h[:, ::hs], pred_o[:, ::os_]], [gt_h[:, ::hs], gt_o[:, ::os_]],
                          frames, cfg.align_window)
-    per_frame = {
-        "human_cd_cm": accuracy.aligned_chamfer(pred_h[frames], gt_h[frames], sims) * CM,
-        "object_cd_cm": accuracy.aligned_chamfer(pred_o[frames], gt_o[frames], sims) * CM,
+    per_frame = {}
+    if chamfer:
+        per_frame["human_cd_cm"] = accuracy.aligned_chamfer(pred_h[frames], gt_h[frames], sims) * CM
+        per_frame["object_cd_cm"] = accuracy.aligned_chamfer(pred_o[frames], gt_o[frames], sims) * CM
+    per_frame.update({
         "mpjpe_cm": accuracy.mpjpe(accuracy.apply_per_frame(pred_pos[frames], sims), gt_pos[frames]) * CM,
         "mpjpe_world_cm": accuracy.mpjpe(pred_pos[frames], gt_pos[frames]) * CM,
         "object_pos_cm": accuracy.object_position_error(
             accuracy.apply_per_frame(pred.object_pos[frames, None], sims)[:, 0], gt.object_pos[frames]) * CM,
         "object_rot_deg": np.degrees(accuracy.object_rotation_error(
             pred.object_rot[frames], gt.object_rot[frames], sims)),
-    }
+    })
     for key, values in per_frame.items():
         metrics[key] = _mean(values)
         curve = np.full(t, np.nan)
@@ -245,12 +249,15 @@ def evaluate_sequence(
 
 
 def accuracy_on_frames(pred: HOISequence, gt: HOISequence | None, frames: np.ndarray,
-                       cfg: MetricConfig = METRICS, body_model: BodyModel | None = None) -> Metrics:
+                       cfg: MetricConfig = METRICS, body_model: BodyModel | None = None,
+                       chamfer: bool = True) -> Metrics:
     """The 3D metrics (ACCURACY_KEYS, ``accuracy_frames``) of ``pred`` vs ``gt`` on the (T,) bool
     ``frames`` instead of ``pred``'s own counted segment, scored as :func:`evaluate_sequence` does
     (same surfaces, one similarity per window fitted on these frames, invalid gt frames left out).
     Table 2 protocol: ``frames`` = the intersection of two methods' segments
-    (:func:`repho.eval.success.intersection`). All None (0 frames) without ``gt``."""
+    (:func:`repho.eval.success.intersection`). All None (0 frames) without ``gt``.
+    ``chamfer=False``: the Chamfer distances are left None, the rest is the same, several times
+    faster (``bench/noise_floor.py`` scores many kinematic inputs that way)."""
     frames = np.asarray(frames, dtype=bool)
     if frames.shape != (pred.num_frames,):
         raise ValueError(f"frames {frames.shape} do not match the prediction's {pred.num_frames} frames")
@@ -259,7 +266,8 @@ def accuracy_on_frames(pred: HOISequence, gt: HOISequence | None, frames: np.nda
     _check_compatible(pred, gt, "ground truth")
     surface, obj = _surfaces(pred, gt, cfg, body_model)
     pred_pos, _ = _fk(pred)
-    return _accuracy(pred, gt, surface, obj, surface.sequence_points(pred), pred_pos, np.flatnonzero(frames), cfg)[0]
+    return _accuracy(pred, gt, surface, obj, surface.sequence_points(pred), pred_pos, np.flatnonzero(frames), cfg,
+                     chamfer)[0]
 
 
 def aggregate_accuracy(metrics: list[Metrics]) -> dict[str, float | int | None]:
