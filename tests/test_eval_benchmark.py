@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 
 import numpy as np
 import pytest
@@ -163,6 +164,33 @@ def test_report_scores_table1_and_table2_protocols(tmp_path):
     assert json.loads((out / "table.json").read_text())["intersection"]["recover"]["segments"]["clip"] == [6, 11]
     seg = (out / "segments.md").read_text()
     assert "| clip | recover | 6 | 24 | 0-4, 6-24 |" in seg and "| clip | recover ∩ baseline | 6 | 11 |" in seg
+
+
+def test_table2_pairs_are_reused_until_a_run_changes(tmp_path, monkeypatch):
+    jobs, payloads = _synthetic_runs(tmp_path)
+    out, methods = tmp_path / "report", ("kinematic", "baseline", "recover")
+    first = write_report(out, methods, jobs, payloads, {"clip": 30.0}, "t", SMALL)
+    from repho.pipeline import benchmark as bench
+    calls = []
+    real = bench.accuracy_on_run
+
+    def counting(run_dir, *args):
+        calls.append(run_dir.parent.name)
+        return real(run_dir, *args)
+
+    monkeypatch.setattr(bench, "accuracy_on_run", counting)
+    again = write_report(out, methods, jobs, payloads, {"clip": 30.0}, "t", SMALL)
+    assert calls == [] and again == first  # both pairs from the cache, the same table
+    result = jobs[2].run_dir / RESULT_NPZ  # the recover run is redone: only its pair is scored again
+    os.utime(result, ns=(result.stat().st_atime_ns, result.stat().st_mtime_ns + 10**9))
+    assert write_report(out, methods, jobs, payloads, {"clip": 30.0}, "t", SMALL) == first
+    assert calls == ["recover", "baseline"]
+    calls.clear()  # other metric settings: every pair scored again
+    write_report(out, methods, jobs, payloads, {"clip": 30.0}, "t", dataclasses.replace(SMALL, align_samples=50))
+    assert sorted(calls) == ["baseline", "baseline", "kinematic", "recover"]
+    calls.clear()
+    (out / "intersection_cache.json").write_text("{not json")  # a damaged cache is not trusted
+    assert write_report(out, methods, jobs, payloads, {"clip": 30.0}, "t", SMALL) == first and len(calls) == 4
 
 
 def test_report_without_a_baseline_omits_the_intersection_with_a_note(tmp_path):

@@ -12,6 +12,8 @@ evaluations are kept)::
     DIR/segments.md                         the counted successful segment per (clip, method), as
                                             Table S.5, and its intersection with the baseline's, as S.6
     DIR/plots/                              bars per method, per-clip error curves and contact timelines
+    DIR/intersection_cache.json             the Table 2 pairs already scored (reused while both runs'
+                                            results, the frames and the scoring settings are the same)
 
 With several noise draws (``--draws N``) every draw is such a folder, ``DIR/draw<d>/`` (the folder
 ``--seed S+d`` alone would write), and ``DIR/table.md`` / ``DIR/table.json`` / ``DIR/plots/methods.png``
@@ -35,8 +37,9 @@ from repho.eval.noise import NO_NOISE, add_noise, check_level
 from repho.eval.report import INTERSECTION_COLUMNS, SequenceEvaluation, aggregate, aggregate_accuracy, markdown_table
 from repho.eval.success import counted_segment, intersection, segments
 from repho.pipeline.evaluate import accuracy_on_run
-from repho.pipeline.jobs import Job, Resources, load_curves, run_jobs
+from repho.pipeline.jobs import EVALUATION_VERSION, Job, Resources, load_curves, run_jobs
 from repho.pipeline.methods import check_methods
+from repho.pipeline.run_result import RESULT_NPZ
 from repho.presets import resolve
 from repho.utils.atomic import write_text_atomic
 
@@ -140,8 +143,35 @@ def _span(frames) -> tuple[str, str]:
     return ("–", "–") if seg is None else (str(seg[0]), str(seg[1] - 1))
 
 
+INTERSECTION_CACHE = "intersection_cache.json"
+"""File of :func:`intersection_block`'s cache in a benchmark folder."""
+
+
+def _pair_key(job: Job, base_job: Job, seg: list[int] | None, cfg: MetricConfig,
+              body_models: Path | None) -> dict[str, Any]:
+    """What one clip's Table 2 pair depends on: both runs' results and the gt files (path and
+    modification time), the intersection (one interval), the metric settings and the body models."""
+    def stamp(path: Path | None) -> list | None:
+        return None if path is None else [str(path), Path(path).stat().st_mtime_ns]
+
+    return {"results": [stamp(Path(j.run_dir) / RESULT_NPZ) for j in (job, base_job)],
+            "gt": [stamp(j.gt_path) for j in (job, base_job)],
+            "segment": seg, "metric_config": repr(cfg), "evaluation_version": EVALUATION_VERSION,
+            "body_models": None if body_models is None else str(body_models)}
+
+
+def _read_cache(path: Path | None) -> dict[str, Any]:
+    if path is None or not path.is_file():
+        return {}
+    try:
+        cached = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return {}  # a damaged cache is scored again, never trusted
+    return cached if isinstance(cached, dict) else {}
+
+
 def intersection_block(jobs: Sequence[Job], evaluations: Sequence[SequenceEvaluation], cfg: MetricConfig = METRICS,
-                       body_models: Path | None = None) -> dict[str, dict[str, Any]] | None:
+                       body_models: Path | None = None, cache: Path | None = None) -> dict[str, dict[str, Any]] | None:
     """Table 2 / S.6 protocol: per method other than :data:`BASELINE`, the 3D metrics of that method
     and of the baseline, both on the frames inside both methods' counted segments, over the clips
     both ran (aggregated as :func:`repho.eval.report.aggregate_accuracy`). None when the baseline
@@ -150,10 +180,15 @@ def intersection_block(jobs: Sequence[Job], evaluations: Sequence[SequenceEvalua
     Returns method -> ``{"method": metrics, "baseline": metrics, "segments": clip -> [start, end]
     or None, "clips": clip -> {"method": metrics, "baseline": metrics}}`` (``clips``: each clip's
     pair, which the aggregates are made of).
+
+    ``cache``: a JSON file of pairs already scored (:data:`INTERSECTION_CACHE`); a pair is reused
+    while everything it depends on (:func:`_pair_key`) is unchanged, else scored again, and the file
+    is rewritten with this call's pairs.
     """
     baseline = {job.name: (job, ev) for job, ev in zip(jobs, evaluations) if job.method == BASELINE}
     if not baseline:
         return None
+    cached, scored = _read_cache(cache), {}
     pairs: dict[str, dict[str, Any]] = {}
     for job, ev in zip(jobs, evaluations):
         if job.method == BASELINE or job.name not in baseline:
@@ -162,11 +197,21 @@ def intersection_block(jobs: Sequence[Job], evaluations: Sequence[SequenceEvalua
         frames = intersection(ev.success, base_ev.success)
         pair = pairs.setdefault(job.method, {"segments": {}, "clips": {}})
         seg = counted_segment(frames)
-        pair["segments"][job.name] = None if seg is None else [seg[0], seg[1] - 1]
-        pair["clips"][job.name] = {
-            "method": accuracy_on_run(job.run_dir, job.gt_path, frames, cfg, body_models),
-            "baseline": accuracy_on_run(base_job.run_dir, base_job.gt_path, frames, cfg, body_models),
-        }
+        seg = None if seg is None else [seg[0], seg[1] - 1]
+        pair["segments"][job.name] = seg
+        key, entry = _pair_key(job, base_job, seg, cfg, body_models), f"{job.method}/{job.name}"
+        old = cached.get(entry)
+        if isinstance(old, dict) and old.get("key") == key:
+            clip_pair = old["pair"]
+        else:
+            clip_pair = {
+                "method": accuracy_on_run(job.run_dir, job.gt_path, frames, cfg, body_models),
+                "baseline": accuracy_on_run(base_job.run_dir, base_job.gt_path, frames, cfg, body_models),
+            }
+        pair["clips"][job.name] = clip_pair
+        scored[entry] = {"key": key, "pair": clip_pair}
+    if cache is not None:
+        write_text_atomic(cache, json.dumps(scored, indent=1, default=float) + "\n")
     return {m: _aggregated_pair(p) for m, p in pairs.items()}
 
 
@@ -243,7 +288,7 @@ def write_report(out: Path, methods: tuple[str, ...], jobs: list[Job], payloads:
         per_method[job.method].append(ev)
         per_clip.setdefault(job.name, {})[job.method] = ev.curves
     rows = {m: aggregate(evs) for m, evs in per_method.items() if evs}
-    block = intersection_block(jobs, evaluations, cfg, body_models)
+    block = intersection_block(jobs, evaluations, cfg, body_models, Path(out) / INTERSECTION_CACHE)
     table = {
         "title": title,
         "methods": rows,
