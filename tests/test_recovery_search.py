@@ -6,8 +6,10 @@ import dataclasses
 import time
 
 import numpy as np
+import pytest
 from recovery_toy_tracker import ToyTracker, kinematic_states
 
+from repho.errors import RephoError
 from repho.recovery.config import RecoveryConfig, SearchRecoveryConfig
 from repho.recovery.result import CUT as CUT_SHORT
 from repho.recovery.result import END, FALLBACK, KinematicCheck, Segment
@@ -211,6 +213,45 @@ def test_a_forward_search_its_share_stops_on_its_way_goes_on_until_it_is_stuck()
     report = rec.run_epoch(time.monotonic() + 60)
     assert not report.whole and tracker.calls[:2] == [(0, 1), (T - 1, -1)]
     assert report.events[0] == f"forward: 0 -> {CUT} (stopped: time share or max_rollout_frames)"
+
+
+BACKTRACKS = (22, 24, 26)
+"""Frames where the backtracking toy's forward search comes to a backtrack."""
+
+
+class BacktrackToy(ShareToy):
+    """With ``until_stuck`` the forward search stops at its next backtrack: the first of
+    :data:`BACKTRACKS` past where it got before from that frame (a continuation, as the search's)."""
+
+    def rollout(self, frame, state, direction, max_steps, budget_s=None, until_stuck=False):
+        if until_stuck and direction == 1:
+            held = self.held.get((int(frame), 1))
+            got = int(held.rollout.frames[-1]) if held is not None else int(frame)
+            stops = [b for b in BACKTRACKS if b > got]
+            if stops:
+                max_steps = min(max_steps, stops[0] - int(frame))
+        return super().rollout(frame, state, direction, max_steps, budget_s, until_stuck)
+
+
+@pytest.mark.parametrize("patience, reached", [(1, 22), (3, 26), (4, T - 1)])
+def test_the_forward_search_yields_at_its_patience_th_backtrack(patience, reached):
+    """forward_patience: the continued forward search comes to a backtrack at 22, 24 and 26; with
+    patience 1 it yields at 22 (the backward search goes next), with 3 at 26, with 4 it passes the
+    last one and the run is whole."""
+    tracker = BacktrackToy(T)
+    rec = SearchRecovery(tracker, kinematic_states(T), RecoveryConfig.paper(),
+                         SearchRecoveryConfig(forward_patience=patience), seed=0, passes=lambda run: True)
+    report = rec.run_epoch(time.monotonic() + 60)
+    assert report.events[0].startswith(f"forward: 0 -> {reached} (")
+    assert tracker.calls[:1 + min(patience, 4)] == [(0, 1)] * (1 + min(patience, 4))
+    assert report.whole == (reached == T - 1)
+    if not report.whole:
+        assert tracker.calls[1 + patience] == (T - 1, -1)
+
+
+def test_a_forward_patience_below_one_is_refused():
+    with pytest.raises(RephoError, match="forward_patience"):
+        SearchRecoveryConfig(forward_patience=0)
 
 
 def test_a_forward_search_that_gives_up_is_not_continued():

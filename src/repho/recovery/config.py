@@ -175,6 +175,15 @@ class SearchRecoveryConfig:
     recovery is whole there, and over that noise draw's five clips level with its baseline, SR-F
     52.4 against 52.8, where with equal shares it had 44.2; docs/recovery.md "The forward search
     first"). False: equal shares."""
+    forward_patience: int = 1
+    """How many backtracks the forward search that ``forward_first`` continues may come to before
+    it yields the epoch's time to the backward direction (each continuation goes on exactly where
+    the last stopped). 1: at its first backtrack. Where the forward search passes a hard frame
+    only after several backtracks, yielding at the first gives the backward direction the time the
+    baseline uses to pass it (draw 2's `medium` noisy chair at 10 minutes: forward stopped at 141,
+    the baseline's forward search whole). 3 was measured there and on draw 0's large box, one run
+    each: the chair's result 0-149 against 0-147, the box's 0-66 against 0-17 + 19-127, so the
+    default stays 1 (docs/recovery.md, "The forward search first")."""
     store_passed_frames: bool = True
     """Alg. 2 line 23 in traverse mode too: a search longer than L_valid,2 stores every frame it
     passed (U = every frame of tau), as adaptive mode does. Traverse RSI stores only t_start
@@ -252,7 +261,7 @@ class SearchRecoveryConfig:
             raise RephoError(f"SearchRecoveryConfig: tracker: must be one of {TRACKERS}, got {self.tracker!r}")
         if self.max_epochs < 0 or (self.restart_min_length is not None and self.restart_min_length < 0):
             raise RephoError("SearchRecoveryConfig: max_epochs and restart_min_length: must be >= 0")
-        for name in ("rollouts_per_epoch", "traverse_rsi_epochs", "cross_period", "track_period"):
+        for name in ("rollouts_per_epoch", "traverse_rsi_epochs", "cross_period", "track_period", "forward_patience"):
             if getattr(self, name) < 1:
                 raise RephoError(f"SearchRecoveryConfig: {name}: must be >= 1, got {getattr(self, name)}")
         if self.min_epoch_after_result_s < 0 or not 0 < self.after_result_epoch_share < 1:

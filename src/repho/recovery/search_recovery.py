@@ -17,7 +17,8 @@ what an epoch is differs (docs/recovery.md, "On the sampling tracker"):
   opponent's passed gets the opponent's states as targets from their seam on
   (:mod:`repho.recovery.seam`); within an
   epoch each direction gets an equal share of the time left, except that a forward search the
-  share stops on its way goes on until it is stuck (``forward_first``), and a backward search that
+  share stops on its way goes on until it is stuck, at its ``forward_patience``-th backtrack
+  (``forward_first``), and a backward search that
   is stuck short of it, of no use to the result yet, hands it the rest of the epoch
   (``short_backward_yields``); a forward search from frame 0 that
   reaches the last frame and passes S.6 against the input ends the epoch and the run
@@ -165,9 +166,13 @@ class SearchRecovery:
                         run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(),
                                                    max(share - time.monotonic(), 0.0))
                 if d == FORWARD and self.schedule.forward_first and self._on_its_way(run):
-                    # cut by its share on its way: on with the epoch's time until it is stuck
-                    run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(),
-                                               max(deadline - time.monotonic(), 0.0), until_stuck=True)
+                    # cut by its share on its way: on with the epoch's time until it is stuck, that
+                    # is, until its forward_patience-th backtrack
+                    for _ in range(self.schedule.forward_patience):
+                        run = self.tracker.rollout(frame, starts.states[k], d, self._max_steps(),
+                                                   max(deadline - time.monotonic(), 0.0), until_stuck=True)
+                        if not self._on_its_way(run) or time.monotonic() >= deadline:
+                            break
                 self._store(d, run, tally)
                 report.events.append(f"{name}: {frame} -> {run.rollout.t_end} ({self._ending(run)})")
                 if d == FORWARD:
