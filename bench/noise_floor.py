@@ -136,8 +136,12 @@ def score_runs(folder: Path, names: list[str], seed: int, cfg) -> list[dict]:
             if not segment:
                 continue
             first, last = map(int, segment.split("-"))
-            seqs = {"clean": load(folder / "inputs" / Path(name).stem / "gt.npz"),
-                    "result": load(run / "result.npz"), "input": load(run / "input.npz")}
+            inputs = folder / "inputs" / Path(name).stem
+            seqs = {"clean": load(inputs / "gt.npz"), "result": load(run / "result.npz"), "input": load(run / "input.npz")}
+            noisy = apply_noise(seqs["clean"], cfg, np.random.default_rng(seed + k))
+            if not np.array_equal(noisy.root_pos, load(inputs / "noisy.npz").root_pos):
+                raise SystemExit(f"{inputs / 'noisy.npz'}: not the {name} input of noise seed {seed + k} at this "
+                                 "level: give the folder's --seed, --level and its clips in their order")
             seqs["invisible"] = apply_noise(seqs["clean"], with_terms(cfg, INVISIBLE), np.random.default_rng(seed + k))
             frames = np.zeros(seqs["clean"].num_frames, dtype=bool)
             frames[first:last + 1] = True
