@@ -107,8 +107,7 @@ def main() -> None:
     print("| noise terms | " + " | ".join(KEYS) + " |")
     print("|---|" + "---:|" * len(KEYS))
     for label, per_clip in rows.items():
-        w = np.array([r["frames"] for r in per_clip], dtype=float)
-        cells = [f"{np.average([r[key] for r in per_clip], weights=w):.1f}" for key in KEYS]
+        cells = [f"{weighted(per_clip, lambda r: r[key]):.1f}" for key in KEYS]
         print(f"| {label} | " + " | ".join(cells) + " |")
     runs = score_runs(args.runs, names, args.seed, cfg) if args.runs else None
     if args.json:
@@ -126,40 +125,47 @@ def score_runs(folder: Path, names: list[str], seed: int, cfg) -> list[dict]:
     from repho.eval.noise import apply_noise
     from repho.eval.report import accuracy_on_frames
 
+    methods = sorted(p.name for p in (folder / "runs").iterdir() if p.is_dir())
     out = []
-    for method_dir in sorted(p for p in (folder / "runs").iterdir() if p.is_dir()):
-        for k, name in enumerate(names):
-            run = method_dir / Path(name).stem
+    for k, name in enumerate(names):  # each clip's inputs made and checked once, for every method
+        inputs = folder / "inputs" / Path(name).stem
+        clean = load(inputs / "gt.npz")
+        if not np.array_equal(apply_noise(clean, cfg, np.random.default_rng(seed + k)).root_pos,
+                              load(inputs / "noisy.npz").root_pos):
+            raise SystemExit(f"{inputs / 'noisy.npz'}: not the {name} input of noise seed {seed + k} at this "
+                             "level: give the folder's --seed, --level and its clips in their order")
+        invisible = apply_noise(clean, with_terms(cfg, INVISIBLE), np.random.default_rng(seed + k))
+        for method in methods:
+            run = folder / "runs" / method / Path(name).stem
             if not (run / "metrics.json").is_file():
                 continue
             segment = json.loads((run / "metrics.json").read_text()).get("segment")
             if not segment:
                 continue
             first, last = map(int, segment.split("-"))
-            inputs = folder / "inputs" / Path(name).stem
-            seqs = {"clean": load(inputs / "gt.npz"), "result": load(run / "result.npz"), "input": load(run / "input.npz")}
-            noisy = apply_noise(seqs["clean"], cfg, np.random.default_rng(seed + k))
-            if not np.array_equal(noisy.root_pos, load(inputs / "noisy.npz").root_pos):
-                raise SystemExit(f"{inputs / 'noisy.npz'}: not the {name} input of noise seed {seed + k} at this "
-                                 "level: give the folder's --seed, --level and its clips in their order")
-            seqs["invisible"] = apply_noise(seqs["clean"], with_terms(cfg, INVISIBLE), np.random.default_rng(seed + k))
-            frames = np.zeros(seqs["clean"].num_frames, dtype=bool)
+            seqs = {"clean": clean, "invisible": invisible, "result": load(run / "result.npz"),
+                    "input": load(run / "input.npz")}
+            frames = np.zeros(clean.num_frames, dtype=bool)
             frames[first:last + 1] = True
-            row = {"method": method_dir.name, "clip": name, "segment": segment, "frames": int(frames.sum())}
+            row = {"method": method, "clip": name, "segment": segment, "frames": int(frames.sum())}
             for label, (a, b) in PAIRS.items():
                 m = accuracy_on_frames(seqs[a], seqs[b], frames, chamfer=False)
                 row[label] = [m["mpjpe_cm"], m["object_pos_cm"]]
             out.append(row)
+    out.sort(key=lambda r: methods.index(r["method"]))  # per method, clips in their order
     print(f"\nRuns of {folder.name} on their counted segments (MPJPE cm / object position cm, frame-weighted)\n")
     print("| method | " + " | ".join(PAIRS) + " |")
     print("|---|" + "---:|" * len(PAIRS))
     for method in dict.fromkeys(r["method"] for r in out):
         mine = [r for r in out if r["method"] == method]
-        w = np.array([r["frames"] for r in mine], dtype=float)
-        cells = [f"{np.average([r[p][0] for r in mine], weights=w):.1f} / "
-                 f"{np.average([r[p][1] for r in mine], weights=w):.1f}" for p in PAIRS]
+        cells = [f"{weighted(mine, lambda r: r[p][0]):.1f} / {weighted(mine, lambda r: r[p][1]):.1f}" for p in PAIRS]
         print(f"| {method} | " + " | ".join(cells) + " |")
     return out
+
+
+def weighted(rows: list[dict], value) -> float:
+    """The mean of ``value(row)`` over ``rows``, weighted by their scored frames."""
+    return float(np.average([value(r) for r in rows], weights=[r["frames"] for r in rows]))
 
 
 if __name__ == "__main__":
